@@ -1,0 +1,24 @@
+"""Builds the extension ``wair._ext`` from the committed C in ``generated/``.
+
+Only a C compiler and NumPy's headers are needed: SymPy and CasADi are not used at build time.
+"""
+
+import numpy
+from setuptools import Extension, setup
+
+GENERATED = [
+    "generated/sympy/wair_sympy.c",
+    "generated/casadi/wair_casadi.c",
+    "generated/casadi/wair_casadi_impl.c",
+]
+
+setup(
+    ext_modules=[
+        Extension(
+            "wair._ext",
+            sources=["src/wair/_ext.c", *GENERATED],
+            include_dirs=["generated", numpy.get_include()],
+            extra_compile_args=["-O3", "-fno-math-errno", "-std=c99"],
+        )
+    ]
+)

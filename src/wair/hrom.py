@@ -1,0 +1,111 @@
+"""Husky reduced-order model through the generated C (paper eqs. 1-9).
+
+Conventions (see README): q = [p_B (m, world), roll, pitch, yaw (rad)], R_B = Rz Ry Rx,
+v = qdot, q_d = [q, q_L] with q_L = [phi_i, gamma_i (rad), l_i (m)] for legs FR, HR, FL, HL.
+Forces are in the world frame. Every method takes one state, shape (n,), or a batch, (N, n).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._kernels import Compiled
+from .params import LEGS, HuskyParams
+
+
+def leg_index(leg: int | str) -> int:
+    """0-3 or one of "FR", "HR", "FL", "HL"."""
+    if isinstance(leg, str) and leg in LEGS:
+        return LEGS.index(leg)
+    if isinstance(leg, int | np.integer) and not isinstance(leg, bool) and 0 <= leg < 4:
+        return int(leg)
+    raise ValueError(f"leg: expected an index 0-3 or one of {LEGS}, got {leg!r}")
+
+
+class Hrom(Compiled):
+    """The HROM of one robot (``params``), evaluated by the ``backend``'s generated C."""
+
+    def __init__(self, params: HuskyParams | None = None, backend: str = "sympy") -> None:
+        super().__init__(params, backend)
+        k = self._kernel
+        self._mass_matrix = k("mass_matrix")
+        self._coriolis = k("coriolis")
+        self._gravity = k("gravity")
+        self._bias = k("bias")
+        self._mass_matrix_and_bias = k("mass_matrix_and_bias")
+        self._foot_positions = k("foot_positions")
+        self._foot_jacobians = k("foot_jacobians")
+        self._thruster_positions = k("thruster_positions")
+        self._thruster_map = k("thruster_map")
+        self._thrust_force = k("thrust_generalized_force")
+        self._wrench_force = k("wrench_generalized_force")
+        self._forward_dynamics = k("forward_dynamics")
+        self._state_derivative = k("state_derivative")
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q), 6x6 (eqs. 7-8): kg on the position block, kg m^2 on the angle block."""
+        return self._mass_matrix(q, self._p)
+
+    def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Coriolis and centrifugal vector C(q, v) v, N and N m."""
+        return self._coriolis(q, v, self._p)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Gravity vector dV/dq, N and N m."""
+        return self._gravity(q, self._p)
+
+    def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """h(q, v) = Coriolis + gravity (eq. 8), N and N m."""
+        return self._bias(q, v, self._p)
+
+    def mass_matrix_and_bias(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M(q), h(q, v)) in one call."""
+        return self._mass_matrix_and_bias(q, v, self._p)
+
+    def foot_positions(self, q_d: np.ndarray) -> np.ndarray:
+        """All four foot positions p_f,i (eq. 3), shape (4, 3) (batch: (N, 4, 3)), m, world."""
+        return self._foot_positions(q_d, self._p)
+
+    def foot_position(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
+        """Foot position p_f,i of ``leg`` (eq. 3), shape (3,) (batch: (N, 3)), m, world."""
+        i = leg_index(leg)
+        return self._foot_positions(q_d, self._p)[..., i, :]
+
+    def foot_jacobian(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
+        """J_i = d p_f,i / d q_d, shape (3, 18) (batch: (N, 3, 18))."""
+        i = leg_index(leg)
+        return self._foot_jacobians(q_d, self._p)[..., i, :, :]
+
+    def foot_jacobians(self, q_d: np.ndarray) -> np.ndarray:
+        """All four J_i, shape (4, 3, 18) (batch: (N, 4, 3, 18))."""
+        return self._foot_jacobians(q_d, self._p)
+
+    def thruster_positions(self, q: np.ndarray) -> np.ndarray:
+        """Thruster positions p_t,i (eq. 4), shape (4, 3), m, world."""
+        return self._thruster_positions(q, self._p)
+
+    def thruster_map(self, q: np.ndarray) -> np.ndarray:
+        """B_t(q), 6x12: u_e = B_t [f_FR, f_HR, f_FL, f_HL] for thruster forces in N, world."""
+        return self._thruster_map(q, self._p)
+
+    def thrust_generalized_force(self, q: np.ndarray, f_t: np.ndarray) -> np.ndarray:
+        """Generalised force u_e of four thruster forces ``f_t`` (12, N, world)."""
+        return self._thrust_force(q, f_t, self._p)
+
+    def wrench_generalized_force(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """Generalised force of a COM wrench ``w`` = [force (N), moment (N m)], world frame."""
+        return self._wrench_force(q, w, self._p)
+
+    def forward_dynamics(
+        self, q: np.ndarray, v: np.ndarray, u_e: np.ndarray, q_L: np.ndarray, lam: np.ndarray
+    ) -> np.ndarray:
+        """vdot = M^-1 (u_e + sum_i J_i' lambda_i - h) (eq. 7), m/s^2 and rad/s^2.
+
+        ``u_e`` (6) is the generalised thrust force, ``q_L`` (12) the leg states, ``lam`` (12)
+        the foot forces in N, world frame, legs FR, HR, FL, HL.
+        """
+        return self._forward_dynamics(q, v, u_e, q_L, lam, self._p)
+
+    def state_derivative(self, x: np.ndarray, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """xdot = f(x, u, lambda) (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18)."""
+        return self._state_derivative(x, u, lam, self._p)
