@@ -44,6 +44,7 @@ def generate() -> dict[str, str]:
         cas_files, ops["casadi"] = casadi_backend.emit(functions, digest, work)
     files.update(cas_files)
     files["wair_registry.h"] = registry.registry_header(functions, digest)
+    files[".gitattributes"] = "* linguist-generated=true\n"
     files["manifest.json"] = registry.manifest(functions, digest, ops, Params().vector.rows)
     return files
 
@@ -52,7 +53,7 @@ def write(files: dict[str, str], out: Path) -> None:
     """Write ``files`` under ``out``, removing stale ones generated before."""
     out.mkdir(parents=True, exist_ok=True)
     for old in out.rglob("*"):
-        if old.is_file() and old.relative_to(out).as_posix() not in files and old.name != ".gitattributes":
+        if old.is_file() and old.relative_to(out).as_posix() not in files:
             old.unlink()
     for rel, text in sorted(files.items()):
         path = out / rel

@@ -1,0 +1,55 @@
+# wair: model -> codegen -> generated C -> compiled runtime -> controller -> simulation.
+# Every target sets up what it needs in .venv from the repo's own files.
+
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+BUILD_INPUTS := pyproject.toml setup.py src/wair/_ext.c $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
+
+.PHONY: all sim test bench codegen lint format clean
+
+all: test
+
+$(VENV)/created:
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+	touch $@
+
+# The runtime: compiles generated/ into wair._ext (needs only a C compiler and NumPy headers).
+$(VENV)/runtime: $(VENV)/created $(BUILD_INPUTS)
+	$(PIP) install --quiet -e .
+	touch $@
+
+# Test, codegen and benchmark tools (SymPy, CasADi, Pinocchio, pytest, ruff, other QP solvers).
+$(VENV)/dev: $(VENV)/runtime
+	$(PIP) install --quiet -e '.[bench]'
+	touch $@
+
+sim: $(VENV)/runtime
+	$(VENV)/bin/wair simulate --out out/sim
+
+test: $(VENV)/dev
+	$(VENV)/bin/pytest -q
+
+bench: $(VENV)/dev
+	$(PY) benchmarks/bench_dynamics.py
+	$(PY) benchmarks/bench_mpc.py
+	$(PY) benchmarks/bench_hrom.py
+
+# Regenerate generated/ from models/ (deterministic), then rebuild the extension.
+codegen: $(VENV)/dev
+	PYTHONHASHSEED=0 $(PY) -m codegen
+	$(PIP) install --quiet -e .
+	touch $(VENV)/runtime $(VENV)/dev
+
+lint: $(VENV)/dev
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(VENV)/dev
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+clean:
+	rm -rf build src/*.egg-info src/wair/*.so out
