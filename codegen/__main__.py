@@ -64,7 +64,9 @@ def write(files: dict[str, str], out: Path) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m codegen", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "generated", help="output folder (default: generated/)")
+    parser.add_argument(
+        "--out", type=Path, default=ROOT / "generated", help="output folder (default: generated/)"
+    )
     args = parser.parse_args()
     files = generate()
     write(files, args.out)

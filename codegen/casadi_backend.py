@@ -69,7 +69,9 @@ def _casadi_function(fn: Function) -> cs.Function:
         symbols.update({s: sx[i] for i, s in enumerate(a.symbols)})
     conv = _Converter(symbols)
     outs = [cs.densify(cs.vertcat(*[conv(e) for e in o.exprs])) for o in fn.outputs]
-    return cs.Function(f"{IMPL}_{fn.name}", ins, outs, [a.name for a in fn.inputs], [o.name for o in fn.outputs])
+    return cs.Function(
+        f"{IMPL}_{fn.name}", ins, outs, [a.name for a in fn.inputs], [o.name for o in fn.outputs]
+    )
 
 
 def _adapter(fn: Function, f: cs.Function) -> str:
@@ -87,9 +89,13 @@ def _adapter(fn: Function, f: cs.Function) -> str:
     return "\n".join(lines) + "\n"
 
 
-def emit(functions: tuple[Function, ...], source_hash: str, workdir: str) -> tuple[dict[str, str], dict[str, int]]:
+def emit(
+    functions: tuple[Function, ...], source_hash: str, workdir: str
+) -> tuple[dict[str, str], dict[str, int]]:
     """C sources and headers for every function; returns ``({file: text}, {function: ops})``."""
-    gen = cs.CodeGenerator(f"{IMPL}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"})
+    gen = cs.CodeGenerator(
+        f"{IMPL}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
+    )
     cfuns, ops = [], {}
     for fn in functions:
         f = _casadi_function(fn)

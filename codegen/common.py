@@ -45,7 +45,7 @@ def header(prefix: str, functions: tuple[Function, ...], backend: str, source_ha
         + f"#ifndef {guard}\n#define {guard}\n\n"
         + "/* Parameter vector p, shared by every function (src/wair/data/husky.toml, [model]):\n"
         + params
-        + "\n */\n\n#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
+        + '\n */\n\n#ifdef __cplusplus\nextern "C" {\n#endif\n\n'
         + body
         + "\n#ifdef __cplusplus\n}\n#endif\n\n#endif\n"
     )

@@ -14,8 +14,10 @@ MAX_IN, MAX_OUT = 8, 4
 
 
 def _kernel(prefix: str, fn: Function) -> str:
+    """Adapter from the registry's ``(in[], out[])`` calling convention to the flat signature."""
     args = [f"in[{i}]" for i in range(len(fn.inputs))] + [f"out[{i}]" for i in range(len(fn.outputs))]
-    return f"static void {prefix}_{fn.name}_k(const double **in, double **out) {{ {prefix}_{fn.name}({', '.join(args)}); }}"
+    call = f"{prefix}_{fn.name}({', '.join(args)});"
+    return f"static void {prefix}_{fn.name}_k(const double **in, double **out) {{ {call} }}"
 
 
 def registry_header(functions: tuple[Function, ...], source_hash: str) -> str:
@@ -25,13 +27,16 @@ def registry_header(functions: tuple[Function, ...], source_hash: str) -> str:
     """
     lines = [banner("registry", source_hash), "#ifndef WAIR_REGISTRY_H\n#define WAIR_REGISTRY_H\n"]
     lines.append(f'#include "sympy/{SYMPY}.h"\n#include "casadi/{CASADI}.h"\n')
-    lines.append(f"#define WAIR_MAX_IN {MAX_IN}\n#define WAIR_MAX_OUT {MAX_OUT}\n#define WAIR_N_FUNCTIONS {len(functions)}\n")
+    lines.append(f"#define WAIR_MAX_IN {MAX_IN}\n#define WAIR_MAX_OUT {MAX_OUT}")
+    lines.append(f"#define WAIR_N_FUNCTIONS {len(functions)}\n")
     lines.append("typedef void (*wair_kernel)(const double **in, double **out);\n")
-    lines.append("typedef struct {\n  const char *name;\n  const char *doc;\n  int n_in;\n"
-                 "  const char *in_names[WAIR_MAX_IN];\n  int in_sizes[WAIR_MAX_IN];\n  int n_out;\n"
-                 "  const char *out_names[WAIR_MAX_OUT];\n  int out_ndim[WAIR_MAX_OUT];\n"
-                 "  int out_shape[WAIR_MAX_OUT][3];\n  wair_kernel sympy;\n  wair_kernel casadi;\n"
-                 "} wair_function_info;\n")
+    lines.append(
+        "typedef struct {\n  const char *name;\n  const char *doc;\n  int n_in;\n"
+        "  const char *in_names[WAIR_MAX_IN];\n  int in_sizes[WAIR_MAX_IN];\n  int n_out;\n"
+        "  const char *out_names[WAIR_MAX_OUT];\n  int out_ndim[WAIR_MAX_OUT];\n"
+        "  int out_shape[WAIR_MAX_OUT][3];\n  wair_kernel sympy;\n  wair_kernel casadi;\n"
+        "} wair_function_info;\n"
+    )
     for fn in functions:
         lines.append(_kernel(SYMPY, fn))
         lines.append(_kernel(CASADI, fn))
@@ -52,7 +57,9 @@ def registry_header(functions: tuple[Function, ...], source_hash: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def manifest(functions: tuple[Function, ...], source_hash: str, ops: dict[str, dict[str, int]], n_params: int) -> str:
+def manifest(
+    functions: tuple[Function, ...], source_hash: str, ops: dict[str, dict[str, int]], n_params: int
+) -> str:
     """``manifest.json``: functions, argument shapes, source hash and operation counts."""
     data = {
         "generator": "make codegen (python -m codegen)",

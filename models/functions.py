@@ -75,56 +75,129 @@ def all_functions() -> tuple[Function, ...]:
     p = _arg("p", P.vector, "parameters, layout below")
     q = _arg("q", h.q, "[p_B (m, world), roll, pitch, yaw (rad)]")
     vel = _arg("v", h.v, "qdot: [pdot_B (m/s, world), Euler angle rates (rad/s)]")
-    q_d = _arg("q_d", h.q_d, "[q (6), q_L (12)], q_L = [phi_i, gamma_i (rad), l_i (m)] per leg FR, HR, FL, HL")
+    q_d = _arg(
+        "q_d", h.q_d, "[q (6), q_L (12)], q_L = [phi_i, gamma_i (rad), l_i (m)] per leg FR, HR, FL, HL"
+    )
     jac = sp.Matrix.vstack(*h.foot_jacobians)
     a, b, c = v.linearisation
     xs = _arg("x", v.x, "[x_com (m), xdot_com (m/s)], slope frame")
     us = _arg("u", v.u, "[lambda_x, lambda_y] ground reaction force (N), slope frame, signs of eq. 10")
     cop = _arg("x_cop", [v.x_cop], "centre of pressure along the slope (m)")
     return (
-        Function("mass_matrix", "HROM mass matrix M(q), eqs. 7-8.", (q, p),
-                 (_out("M", h.mass_matrix, "6x6, kg (position block) and kg m^2 (angle block)"),)),
-        Function("coriolis", "HROM Coriolis and centrifugal vector C(q, v) v, eq. 7.", (q, vel, p),
-                 (_out("c", h.coriolis, "6, N and N m"),)),
-        Function("gravity", "HROM gravity vector dV/dq, eq. 7.", (q, p),
-                 (_out("g", h.gravity, "6, N and N m"),)),
-        Function("bias", "HROM bias h(q, v) = Coriolis + gravity, eq. 8.", (q, vel, p),
-                 (_out("h", h.bias, "6, N and N m"),)),
-        Function("mass_matrix_and_bias", "M(q) and h(q, v) in one call, eqs. 7-8.", (q, vel, p),
-                 (_out("M", h.mass_matrix, "6x6"), _out("h", h.bias, "6"))),
-        Function("foot_positions", "Foot positions p_f,i, eq. 3.", (q_d, p),
-                 (_out("p_f", h.foot_positions, "4x3, m, world; rows FR, HR, FL, HL"),)),
-        Function("foot_jacobians", "Foot Jacobians J_i = d p_f,i / d q_d, eq. 7.", (q_d, p),
-                 (_out("J", jac, "4x3x18, m/m and m/rad; leg-major", (4, 3, 18)),)),
-        Function("thruster_positions", "Thruster positions p_t,i, eq. 4.", (q, p),
-                 (_out("p_t", h.thruster_positions, "4x3, m, world; rows FR, HR, FL, HL"),)),
-        Function("thruster_map", "Map from thruster forces to the generalised force u_e.", (q, p),
-                 (_out("B_t", h.thruster_map, "6x12: u_e = B_t [f_FR, f_HR, f_FL, f_HL], forces N world"),)),
-        Function("thrust_generalized_force", "Generalised force u_e of four thruster forces.",
-                 (q, _arg("f_t", h.f_thrust, "thruster forces (N, world), FR, HR, FL, HL"), p),
-                 (_out("u_e", h.thruster_map * h.f_thrust, "6, N and N m"),)),
-        Function("wrench_generalized_force", "Generalised force of a wrench at the COM.",
-                 (q, _arg("w", h.wrench, "[force (N), moment about the COM (N m)], world frame"), p),
-                 (_out("u_e", h.wrench_map * h.wrench, "6, N and N m"),)),
-        Function("forward_dynamics", "vdot = M^-1 (u_e + sum_i J_i' lambda_i - h), eq. 7.",
-                 (q, vel, _arg("u_e", h.u_e, "generalised thrust force (N, N m)"),
-                  _arg("q_L", h.q_leg, "leg states, 4x3 [phi, gamma (rad), l (m)], FR, HR, FL, HL"),
-                  _arg("lam", h.lam, "foot forces (N, world), FR, HR, FL, HL"), p),
-                 (_out("vdot", h.forward_dynamics, "6, m/s^2 and rad/s^2"),)),
-        Function("state_derivative", "xdot = f(x, u, lambda), eq. 9.",
-                 (_arg("x", h.state, "[q (6), q_L (12), v (6), qdot_L (12)]"),
-                  _arg("u", h.u_e.col_join(h.u_leg), "[u_e (6, N and N m), u_L (12, leg joint accelerations)]"),
-                  _arg("lam", h.lam, "foot forces (N, world), FR, HR, FL, HL"), p),
-                 (_out("xdot", h.state_derivative, "36"),)),
-        Function("vlip_com_accel", "Nonlinear VLIP COM acceleration, eq. 12.", (xs, us, cop, p),
-                 (_out("xddot", v.com_accel, "m/s^2 along the slope"),)),
-        Function("vlip_state_derivative", "Nonlinear VLIP xdot = [xdot_com, xddot_com], eq. 12.",
-                 (xs, us, cop, p), (_out("xdot", v.state_derivative, "2, m/s and m/s^2"),)),
-        Function("vlip_thrust", "Thruster forces completing the VLIP motion, eq. 10 with yddot = 0.",
-                 (xs, us, cop, _arg("alpha", [v.slope], "slope angle (rad)"), p),
-                 (_out("F", v.thrust, "2, [F_x, F_y] (N), slope frame"),)),
-        Function("vlip_linearise", "VLIP linearisation xdot ~ A x + B u + c, eq. 13 derived.",
-                 (_arg("x0", v.x, "linearisation state [x_com (m), xdot_com (m/s)]"),
-                  _arg("u0", v.u, "linearisation input [lambda_x, lambda_y] (N)"), cop, p),
-                 (_out("A", a, "2x2"), _out("B", b, "2x2"), _out("c", c, "2"))),
+        Function(
+            "mass_matrix",
+            "HROM mass matrix M(q), eqs. 7-8.",
+            (q, p),
+            (_out("M", h.mass_matrix, "6x6, kg (position block) and kg m^2 (angle block)"),),
+        ),
+        Function(
+            "coriolis",
+            "HROM Coriolis and centrifugal vector C(q, v) v, eq. 7.",
+            (q, vel, p),
+            (_out("c", h.coriolis, "6, N and N m"),),
+        ),
+        Function(
+            "gravity", "HROM gravity vector dV/dq, eq. 7.", (q, p), (_out("g", h.gravity, "6, N and N m"),)
+        ),
+        Function(
+            "bias",
+            "HROM bias h(q, v) = Coriolis + gravity, eq. 8.",
+            (q, vel, p),
+            (_out("h", h.bias, "6, N and N m"),),
+        ),
+        Function(
+            "mass_matrix_and_bias",
+            "M(q) and h(q, v) in one call, eqs. 7-8.",
+            (q, vel, p),
+            (_out("M", h.mass_matrix, "6x6"), _out("h", h.bias, "6")),
+        ),
+        Function(
+            "foot_positions",
+            "Foot positions p_f,i, eq. 3.",
+            (q_d, p),
+            (_out("p_f", h.foot_positions, "4x3, m, world; rows FR, HR, FL, HL"),),
+        ),
+        Function(
+            "foot_jacobians",
+            "Foot Jacobians J_i = d p_f,i / d q_d, eq. 7.",
+            (q_d, p),
+            (_out("J", jac, "4x3x18, m/m and m/rad; leg-major", (4, 3, 18)),),
+        ),
+        Function(
+            "thruster_positions",
+            "Thruster positions p_t,i, eq. 4.",
+            (q, p),
+            (_out("p_t", h.thruster_positions, "4x3, m, world; rows FR, HR, FL, HL"),),
+        ),
+        Function(
+            "thruster_map",
+            "Map from thruster forces to the generalised force u_e.",
+            (q, p),
+            (_out("B_t", h.thruster_map, "6x12: u_e = B_t [f_FR, f_HR, f_FL, f_HL], forces N world"),),
+        ),
+        Function(
+            "thrust_generalized_force",
+            "Generalised force u_e of four thruster forces.",
+            (q, _arg("f_t", h.f_thrust, "thruster forces (N, world), FR, HR, FL, HL"), p),
+            (_out("u_e", h.thruster_map * h.f_thrust, "6, N and N m"),),
+        ),
+        Function(
+            "wrench_generalized_force",
+            "Generalised force of a wrench at the COM.",
+            (q, _arg("w", h.wrench, "[force (N), moment about the COM (N m)], world frame"), p),
+            (_out("u_e", h.wrench_map * h.wrench, "6, N and N m"),),
+        ),
+        Function(
+            "forward_dynamics",
+            "vdot = M^-1 (u_e + sum_i J_i' lambda_i - h), eq. 7.",
+            (
+                q,
+                vel,
+                _arg("u_e", h.u_e, "generalised thrust force (N, N m)"),
+                _arg("q_L", h.q_leg, "leg states, 4x3 [phi, gamma (rad), l (m)], FR, HR, FL, HL"),
+                _arg("lam", h.lam, "foot forces (N, world), FR, HR, FL, HL"),
+                p,
+            ),
+            (_out("vdot", h.forward_dynamics, "6, m/s^2 and rad/s^2"),),
+        ),
+        Function(
+            "state_derivative",
+            "xdot = f(x, u, lambda), eq. 9.",
+            (
+                _arg("x", h.state, "[q (6), q_L (12), v (6), qdot_L (12)]"),
+                _arg("u", h.u_e.col_join(h.u_leg), "[u_e (6, N and N m), u_L (12, leg joint accelerations)]"),
+                _arg("lam", h.lam, "foot forces (N, world), FR, HR, FL, HL"),
+                p,
+            ),
+            (_out("xdot", h.state_derivative, "36"),),
+        ),
+        Function(
+            "vlip_com_accel",
+            "Nonlinear VLIP COM acceleration, eq. 12.",
+            (xs, us, cop, p),
+            (_out("xddot", v.com_accel, "m/s^2 along the slope"),),
+        ),
+        Function(
+            "vlip_state_derivative",
+            "Nonlinear VLIP xdot = [xdot_com, xddot_com], eq. 12.",
+            (xs, us, cop, p),
+            (_out("xdot", v.state_derivative, "2, m/s and m/s^2"),),
+        ),
+        Function(
+            "vlip_thrust",
+            "Thruster forces completing the VLIP motion, eq. 10 with yddot = 0.",
+            (xs, us, cop, _arg("alpha", [v.slope], "slope angle (rad)"), p),
+            (_out("F", v.thrust, "2, [F_x, F_y] (N), slope frame"),),
+        ),
+        Function(
+            "vlip_linearise",
+            "VLIP linearisation xdot ~ A x + B u + c, eq. 13 derived.",
+            (
+                _arg("x0", v.x, "linearisation state [x_com (m), xdot_com (m/s)]"),
+                _arg("u0", v.u, "linearisation input [lambda_x, lambda_y] (N)"),
+                cop,
+                p,
+            ),
+            (_out("A", a, "2x2"), _out("B", b, "2x2"), _out("c", c, "2")),
+        ),
     )

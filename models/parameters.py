@@ -54,7 +54,7 @@ class Params:
             if e.name == "inertia":
                 # Symmetric by definition: every entry reads the upper triangle, so the
                 # generated code never depends on (and never averages) the lower one.
-                value = sp.Matrix(3, 3, lambda i, j: value[min(i, j), max(i, j)])
+                value = sp.Matrix([[value[min(i, j), max(i, j)] for j in range(3)] for i in range(3)])
             setattr(self, e.name, value)
 
     def describe(self) -> str:

@@ -21,8 +21,13 @@ GENERATED = ROOT / "generated"
 
 def _codegen(out: Path) -> None:
     env = dict(os.environ, PYTHONHASHSEED="0")
-    subprocess.run([sys.executable, "-m", "codegen", "--out", str(out)], cwd=ROOT, env=env, check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "codegen", "--out", str(out)],
+        cwd=ROOT,
+        env=env,
+        check=True,
+        capture_output=True,
+    )
 
 
 def _tree(folder: Path) -> dict[str, str]:
@@ -43,15 +48,26 @@ def test_committed_generated_code_is_fresh(fresh: Path) -> None:
     diffs = []
     for name in now:
         if committed[name] != now[name]:
-            diffs += difflib.unified_diff(committed[name].splitlines(), now[name].splitlines(),
-                                          f"generated/{name}", f"make codegen/{name}", lineterm="", n=1)
+            diffs += difflib.unified_diff(
+                committed[name].splitlines(),
+                now[name].splitlines(),
+                f"generated/{name}",
+                f"make codegen/{name}",
+                lineterm="",
+                n=1,
+            )
     assert not diffs, "generated/ is stale, run `make codegen`:\n" + "\n".join(diffs[:200])
 
 
 def test_codegen_is_byte_identical_across_runs_and_hash_seeds(fresh: Path, tmp_path: Path) -> None:
     env = dict(os.environ, PYTHONHASHSEED="12345")
-    subprocess.run([sys.executable, "-m", "codegen", "--out", str(tmp_path)], cwd=ROOT, env=env, check=True,
-                   capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "codegen", "--out", str(tmp_path)],
+        cwd=ROOT,
+        env=env,
+        check=True,
+        capture_output=True,
+    )
     assert _tree(tmp_path) == _tree(fresh)
 
 
@@ -90,8 +106,24 @@ def test_generated_c_compiles_and_links_alone(compiler: str, tmp_path: Path) -> 
         objs = []
         for src in sorted(GENERATED.rglob("*.c")):
             obj = tmp_path / (src.stem + ".o")
-            subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-c", str(src), "-I", str(GENERATED),
-                            "-o", str(obj)], check=True, capture_output=True, text=True)
+            subprocess.run(
+                [
+                    "gcc",
+                    "-std=c99",
+                    "-O2",
+                    "-Wall",
+                    "-Werror",
+                    "-c",
+                    str(src),
+                    "-I",
+                    str(GENERATED),
+                    "-o",
+                    str(obj),
+                ],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             objs.append(str(obj))
         cmd = ["g++", "-std=c++17", "-O2", "-Wall", "-Werror", "-pedantic", "-x", "c++"]
         sources = [ROOT / "tests/c/standalone.c"]
@@ -141,8 +173,10 @@ def test_batch_equals_loop_of_single_calls(name: str) -> None:
     batched = kernel(*args)
     for k in range(5):
         single = kernel(*[a[k] for a in args[:-1]], args[-1])
-        for x, y in zip(batched if isinstance(batched, tuple) else (batched,),
-                        single if isinstance(single, tuple) else (single,)):
+        for x, y in zip(
+            batched if isinstance(batched, tuple) else (batched,),
+            single if isinstance(single, tuple) else (single,),
+        ):
             np.testing.assert_array_equal(x[k], y)
 
 

@@ -24,7 +24,9 @@ def test_com_accel_is_eq_12(backend: str) -> None:
     x, u, cop = _random_points(100)
     expected = -(cop - x[:, 0]) * u[:, 1] / (M * Y0) - u[:, 0] / M
     np.testing.assert_allclose(v.com_accel(x, u, cop), expected, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(v.state_derivative(x, u, cop), np.column_stack([x[:, 1], expected]), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        v.state_derivative(x, u, cop), np.column_stack([x[:, 1], expected]), rtol=1e-12, atol=1e-12
+    )
 
 
 def test_thrust_completes_the_motion_of_eq_10() -> None:
@@ -45,10 +47,18 @@ def test_linearisation_equals_central_differences() -> None:
     h = 1e-6
     for x0, u0, cop in zip(xs, us, cops):
         a, b, c = v.linearise(x0, u0, cop)
-        fd_a = np.column_stack([(v.state_derivative(x0 + h * e, u0, cop) - v.state_derivative(x0 - h * e, u0, cop))
-                                / (2 * h) for e in np.eye(2)])
-        fd_b = np.column_stack([(v.state_derivative(x0, u0 + h * e, cop) - v.state_derivative(x0, u0 - h * e, cop))
-                                / (2 * h) for e in np.eye(2)])
+        fd_a = np.column_stack(
+            [
+                (v.state_derivative(x0 + h * e, u0, cop) - v.state_derivative(x0 - h * e, u0, cop)) / (2 * h)
+                for e in np.eye(2)
+            ]
+        )
+        fd_b = np.column_stack(
+            [
+                (v.state_derivative(x0, u0 + h * e, cop) - v.state_derivative(x0, u0 - h * e, cop)) / (2 * h)
+                for e in np.eye(2)
+            ]
+        )
         np.testing.assert_allclose(a, fd_a, atol=1e-7)
         np.testing.assert_allclose(b, fd_b, atol=1e-7)
         np.testing.assert_allclose(a @ x0 + b @ u0 + c, v.state_derivative(x0, u0, cop), atol=1e-12)
@@ -88,8 +98,10 @@ def test_discretise_matches_the_continuous_model(method: str) -> None:
         x = x0.copy()
         n = 1000
         for _ in range(n):
+
             def rhs(z):  # noqa: E306
                 return a @ z + b @ u0 + c
+
             k1 = rhs(x)
             k2 = rhs(x + dt / n / 2 * k1)
             k3 = rhs(x + dt / n / 2 * k2)
@@ -112,13 +124,22 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
 @pytest.mark.parametrize(
     ("call", "match"),
     [
-        (lambda v: v.com_accel(np.zeros(3), np.zeros(2), 0.0), r"argument 'x' must have shape \(2,\) or \(N, 2\)"),
+        (
+            lambda v: v.com_accel(np.zeros(3), np.zeros(2), 0.0),
+            r"argument 'x' must have shape \(2,\) or \(N, 2\)",
+        ),
         (lambda v: v.com_accel(np.zeros(2), [1.0, np.nan], 0.0), r"argument 'u' contains NaN"),
         (lambda v: v.com_accel(np.zeros(2), np.zeros(2), np.inf), r"argument 'x_cop' contains NaN or inf"),
         (lambda v: v.com_accel(np.zeros((3, 2)), np.zeros((4, 2)), 0.0), r"batch of 4 states, others have 3"),
-        (lambda v: v.thrust(np.zeros(2), np.zeros(2), 0.0, "steep"), r"argument 'alpha' must be real numbers"),
+        (
+            lambda v: v.thrust(np.zeros(2), np.zeros(2), 0.0, "steep"),
+            r"argument 'alpha' must be real numbers",
+        ),
         (lambda v: v.discretise(-0.01, x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"dt: expected a positive"),
-        (lambda v: v.discretise(0.01, "rk4", x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"method: expected one of"),
+        (
+            lambda v: v.discretise(0.01, "rk4", x0=np.zeros(2), u0=np.ones(2), x_cop=0.0),
+            r"method: expected one of",
+        ),
         (lambda v: wair.Vlip(backend="numba"), r"backend: expected one of"),
         (lambda v: wair.Vlip(params={"mass": 8}), r"params: expected a wair.HuskyParams"),
         (lambda v: wair.HuskyParams(vlip_height=-0.4), r"vlip_height: expected a positive value"),

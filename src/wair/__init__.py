@@ -12,9 +12,23 @@ from .hrom import Hrom, leg_index
 from .params import LEGS, HuskyParams
 from .vlip import Vlip, discretise_affine
 
-__all__ = ["LEGS", "Hrom", "HuskyParams", "Mpc", "Vlip", "discretise_affine", "leg_index", "numeric", "simulate"]
+__all__ = [
+    "LEGS",
+    "Hrom",
+    "HuskyParams",
+    "Mpc",
+    "Vlip",
+    "discretise_affine",
+    "leg_index",
+    "numeric",
+    "simulate",
+]
 
-_LAZY = {"Mpc": ("wair.mpc", "Mpc"), "simulate": ("wair.simulate", "simulate"), "numeric": ("wair.numeric", None)}
+_LAZY = {
+    "Mpc": ("wair.mpc", "Mpc"),
+    "simulate": ("wair.simulate", "simulate"),
+    "numeric": ("wair.numeric", None),
+}
 
 
 def __getattr__(name: str):

@@ -24,7 +24,9 @@ MODEL_FIELDS = tuple(_MODEL)
 
 def _default(name: str):
     value = _MODEL[name] if name in _MODEL else _LIMITS[name]
-    return field(default_factory=lambda: np.array(value, dtype=float) if isinstance(value, list) else float(value))
+    return field(
+        default_factory=lambda: np.array(value, dtype=float) if isinstance(value, list) else float(value)
+    )
 
 
 @dataclass
@@ -58,7 +60,14 @@ class HuskyParams:
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"HuskyParams.{f.name}: contains NaN or inf")
             setattr(self, f.name, float(value) if value.shape == () else value)
-        for name in ("mass", "gravity", "vlip_height", "thruster_max_thrust", "leg_length_min", "hip_angle_max"):
+        for name in (
+            "mass",
+            "gravity",
+            "vlip_height",
+            "thruster_max_thrust",
+            "leg_length_min",
+            "hip_angle_max",
+        ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"HuskyParams.{name}: expected a positive value, got {getattr(self, name)}")
         if self.leg_length_max <= self.leg_length_min:
