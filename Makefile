@@ -33,6 +33,7 @@ test: $(VENV)/dev
 	$(VENV)/bin/pytest -q
 
 bench: $(VENV)/dev
+	$(PY) benchmarks/bench_codegen.py
 	$(PY) benchmarks/bench_dynamics.py
 	$(PY) benchmarks/bench_mpc.py
 	$(PY) benchmarks/bench_hrom.py
