@@ -1,0 +1,338 @@
+"""First-principles NumPy reference of the Husky reduced-order model (paper eqs. 3-9).
+
+This is the numeric model the derived one (``wair.Hrom``, generated C) is benchmarked and
+tested against. It shares no code with ``models/`` or the generated C: no SymPy, no CasADi,
+only NumPy and the parameters of ``wair.HuskyParams``. The two meet only in the tests.
+
+Conventions (the same as ``wair.Hrom``):
+
+- ``q = [p_B (m, world), roll, pitch, yaw (rad)]``, ``R_B = Rz(yaw) Ry(pitch) Rx(roll)``
+  maps body to world; ``v = qdot`` (Euler angle rates, not the body angular velocity).
+- Body angular velocity, body frame: ``omega = E(Phi) Phidot`` with
+  ``E = [[1, 0, -sp], [0, cr, sr cp], [0, -sr, cr cp]]`` (eq. 6).
+- Legs FR, HR, FL, HL (0-3); ``q_L,i = [phi_i, gamma_i (rad), l_i (m)]``,
+  ``q_d = [q (6), q_L (12)]``. Forces are in the world frame.
+
+How each quantity is obtained:
+
+- ``M = blockdiag(m I_3, E' I_B E)``: the kinetic energy 1/2 m |pdot|^2 + 1/2 omega' I_B omega
+  written in v (eq. 5).
+- ``h`` from Newton-Euler: the translational part is ``m g e_z`` (gravity along -z world);
+  the body-frame Euler equation ``I_B omegadot + omega x I_B omega = tau_B`` with
+  ``omegadot = E Phiddot + Edot Phidot``, projected by ``E'`` (power: ``tau_B . omega =
+  (E' tau_B) . Phidot``), gives ``E' I_B E Phiddot + E' (I_B Edot Phidot + omega x I_B omega)``.
+  The second term is the angular part of h; there is no gravity moment (origin at the COM).
+- Foot and thruster Jacobians: central finite differences of the position functions (eqs.
+  3-4), step ``fd_step`` (default 1e-5, absolute, in m for positions and rad for angles). The
+  error per entry is about ``fd_step**2 / 6 * |d^3 p| + eps * |p| / fd_step``, i.e. ~1e-11
+  truncation (third derivatives are below ~1 m for the Husky geometry) plus ~2e-11 * |p| (m)
+  rounding: about 1e-10 for positions of order 1 m. Everything else is exact to rounding.
+
+Every method takes one state, shape ``(n,)``, or a batch, shape ``(N, n)``, evaluated by
+vectorised NumPy. In a call with several arguments a single state broadcasts against a batch;
+batched arguments must have the same N. Bad input raises ``ValueError`` naming the argument.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import LEGS, HuskyParams
+
+#: Default central-difference step of the Jacobians (m and rad), see the module docstring.
+FD_STEP = 1e-5
+
+
+# ----------------------------------------------------------------------------- input checks
+
+
+def _leg_index(leg: int | str) -> int:
+    """0-3 or one of "FR", "HR", "FL", "HL"."""
+    if isinstance(leg, str) and leg in LEGS:
+        return LEGS.index(leg)
+    if isinstance(leg, int | np.integer) and not isinstance(leg, bool | np.bool_) and 0 <= leg < 4:
+        return int(leg)
+    raise ValueError(f"leg: expected an index 0-3 or one of {LEGS}, got {leg!r}")
+
+
+def _states(method: str, **args: tuple[object, int]) -> tuple[list[np.ndarray], bool]:
+    """Check and stack the arguments ``name=(value, n)`` of ``method``.
+
+    Returns the arguments as float arrays of shape (N, n), singles broadcast to the batch
+    size (N = 1 if nothing is batched), and whether any argument was batched.
+    """
+    arrays, batch, batch_name = [], None, None
+    for name, (value, n) in args.items():
+        expected = f"shape ({n},) or (N, {n})"
+        try:
+            a = np.asarray(value)
+        except (TypeError, ValueError) as err:  # ragged sequences
+            raise ValueError(f"{method}: argument '{name}' must be real numbers, {expected}") from err
+        if a.dtype.kind not in "biuf":
+            raise ValueError(
+                f"{method}: argument '{name}' must be real numbers, {expected}, got dtype {a.dtype}"
+            )
+        if not (a.ndim == 1 and a.shape[0] == n) and not (a.ndim == 2 and a.shape[1] == n):
+            raise ValueError(f"{method}: argument '{name}' must have {expected}, got {a.shape}")
+        a = a.astype(float)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{method}: argument '{name}' contains NaN or inf")
+        if a.ndim == 2:
+            if batch is not None and a.shape[0] != batch:
+                other = f"'{batch_name}' has {batch}"
+                raise ValueError(f"{method}: argument '{name}' has a batch of {a.shape[0]} states, {other}")
+            batch, batch_name = a.shape[0], name
+        arrays.append(a)
+    size = 1 if batch is None else batch
+    return [np.broadcast_to(a, (size, a.shape[-1])) for a in arrays], batch is not None
+
+
+def _out(value: np.ndarray, batched: bool) -> np.ndarray:
+    """Drop the batch axis of a one-state result."""
+    return value if batched else value[0]
+
+
+# ------------------------------------------------------------------------- rotations (N, 3, 3)
+
+
+def rot_x(a: np.ndarray) -> np.ndarray:
+    """Rotations by the angles ``a`` (rad, shape (N,)) about x, shape (N, 3, 3)."""
+    c, s = np.cos(a), np.sin(a)
+    one, zero = np.ones_like(a), np.zeros_like(a)
+    return np.stack([one, zero, zero, zero, c, -s, zero, s, c], axis=-1).reshape(*np.shape(a), 3, 3)
+
+
+def rot_y(a: np.ndarray) -> np.ndarray:
+    """Rotations by the angles ``a`` (rad, shape (N,)) about y, shape (N, 3, 3)."""
+    c, s = np.cos(a), np.sin(a)
+    one, zero = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, zero, s, zero, one, zero, -s, zero, c], axis=-1).reshape(*np.shape(a), 3, 3)
+
+
+def rot_z(a: np.ndarray) -> np.ndarray:
+    """Rotations by the angles ``a`` (rad, shape (N,)) about z, shape (N, 3, 3)."""
+    c, s = np.cos(a), np.sin(a)
+    one, zero = np.ones_like(a), np.zeros_like(a)
+    return np.stack([c, -s, zero, s, c, zero, zero, zero, one], axis=-1).reshape(*np.shape(a), 3, 3)
+
+
+def body_rotation(euler: np.ndarray) -> np.ndarray:
+    """R_B = Rz(yaw) Ry(pitch) Rx(roll), body to world, for ``euler`` (N, 3) = [roll, pitch, yaw]."""
+    return rot_z(euler[..., 2]) @ rot_y(euler[..., 1]) @ rot_x(euler[..., 0])
+
+
+def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
+    """E(Phi), shape (N, 3, 3): omega_B (rad/s, body frame) = E Phidot (eq. 6)."""
+    cr, sr = np.cos(euler[..., 0]), np.sin(euler[..., 0])
+    cp, sp = np.cos(euler[..., 1]), np.sin(euler[..., 1])
+    one, zero = np.ones_like(cr), np.zeros_like(cr)
+    rows = [one, zero, -sp, zero, cr, sr * cp, zero, -sr, cr * cp]
+    return np.stack(rows, axis=-1).reshape(*cr.shape, 3, 3)
+
+
+def euler_rate_matrix_dot(euler: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """dE/dt along the Euler rates ``rates`` (rad/s), shape (N, 3, 3), entry by entry."""
+    cr, sr = np.cos(euler[..., 0]), np.sin(euler[..., 0])
+    cp, sp = np.cos(euler[..., 1]), np.sin(euler[..., 1])
+    rd, pd = rates[..., 0], rates[..., 1]
+    zero = np.zeros_like(cr)
+    rows = [
+        zero, zero, -cp * pd,
+        zero, -sr * rd, cr * cp * rd - sr * sp * pd,
+        zero, -cr * rd, -sr * cp * rd - cr * sp * pd,
+    ]  # fmt: skip
+    return np.stack(rows, axis=-1).reshape(*cr.shape, 3, 3)
+
+
+def _central_difference(fun, x: np.ndarray, step: float) -> np.ndarray:
+    """d fun / dx by central differences, x (N, n) -> (N, *out, n) for fun: (K, n) -> (K, *out).
+
+    The step actually taken, (x + step) - (x - step), is used as the divisor, so that the
+    rounding of x + step does not bias the result.
+    """
+    n_states, n = x.shape
+    eye = np.eye(n)
+    plus = (x[:, None, :] + step * eye).reshape(-1, n)
+    minus = (x[:, None, :] - step * eye).reshape(-1, n)
+    width = (plus - minus).reshape(n_states, n, n)[:, np.arange(n), np.arange(n)]  # (N, n)
+    f_plus, f_minus = fun(plus), fun(minus)
+    out_shape = f_plus.shape[1:]
+    size = int(np.prod(out_shape, dtype=int))
+    diff = (f_plus - f_minus).reshape(n_states, n, size) / width[:, :, None]  # (N, n, prod(out))
+    return np.moveaxis(diff, 1, -1).reshape(n_states, *out_shape, n)
+
+
+# ------------------------------------------------------------------------------------ model
+
+
+class NumericHrom:
+    """The HROM of one robot (``params``), in NumPy from first principles.
+
+    Same methods and signatures as ``wair.Hrom``. ``fd_step`` (m and rad) is the
+    central-difference step of the foot and thruster Jacobians. ``params`` are read once, here,
+    as ``wair.Hrom`` does: build a new model after changing them.
+    """
+
+    def __init__(self, params: HuskyParams | None = None, fd_step: float = FD_STEP) -> None:
+        if params is None:
+            params = HuskyParams()
+        if not isinstance(params, HuskyParams):
+            raise ValueError(f"params: expected a wair.HuskyParams or None, got {type(params).__name__}")
+        if not (isinstance(fd_step, int | float) and np.isfinite(fd_step) and 0 < fd_step < 1):
+            raise ValueError(f"fd_step: expected a step in (0, 1) (m and rad), got {fd_step!r}")
+        self.params = params
+        self.fd_step = float(fd_step)
+        self._m = params.mass
+        self._g = params.gravity
+        self._inertia = np.array(params.inertia, dtype=float)
+        self._hips = np.array(params.hip_offsets, dtype=float)
+        self._thrusters = np.array(params.thruster_offsets, dtype=float)
+
+    # -- kernels on (N, n) arrays ------------------------------------------------------------
+
+    def _mass(self, q: np.ndarray) -> np.ndarray:
+        e = euler_rate_matrix(q[:, 3:6])
+        m = np.zeros((q.shape[0], 6, 6))
+        m[:, 0:3, 0:3] = self._m * np.eye(3)
+        m[:, 3:6, 3:6] = np.swapaxes(e, 1, 2) @ self._inertia @ e
+        return m
+
+    def _coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        euler, rates = q[:, 3:6], v[:, 3:6, None]
+        e = euler_rate_matrix(euler)
+        omega = (e @ rates)[..., 0]  # body frame, rad/s
+        momentum = omega @ self._inertia.T  # I_B omega, body frame
+        gyro = (
+            np.cross(omega, momentum)
+            + (self._inertia @ euler_rate_matrix_dot(euler, v[:, 3:6]) @ rates)[..., 0]
+        )
+        c = np.zeros((q.shape[0], 6))
+        c[:, 3:6] = (np.swapaxes(e, 1, 2) @ gyro[..., None])[..., 0]
+        return c
+
+    def _gravity(self, q: np.ndarray) -> np.ndarray:
+        g = np.zeros((q.shape[0], 6))
+        g[:, 2] = self._m * self._g
+        return g
+
+    def _foot_positions(self, q_d: np.ndarray) -> np.ndarray:
+        rot = body_rotation(q_d[:, 3:6])  # (N, 3, 3)
+        legs = q_d[:, 6:18].reshape(-1, 4, 3)
+        phi, gamma, length = legs[..., 0], legs[..., 1], legs[..., 2]
+        down = np.stack([np.zeros_like(length), np.zeros_like(length), -length], axis=-1)[..., None]
+        in_hip = (rot_y(phi) @ rot_x(gamma) @ down)[..., 0]  # (N, 4, 3), body frame
+        body = self._hips + in_hip
+        return q_d[:, None, 0:3] + body @ np.swapaxes(rot, 1, 2)
+
+    def _thruster_positions(self, q: np.ndarray) -> np.ndarray:
+        rot = body_rotation(q[:, 3:6])
+        return q[:, None, 0:3] + self._thrusters @ np.swapaxes(rot, 1, 2)
+
+    def _foot_jacobians(self, q_d: np.ndarray) -> np.ndarray:
+        return _central_difference(self._foot_positions, q_d, self.fd_step)  # (N, 4, 3, 18)
+
+    def _thruster_map(self, q: np.ndarray) -> np.ndarray:
+        jac = _central_difference(self._thruster_positions, q, self.fd_step)  # (N, 4, 3, 6)
+        return jac.transpose(0, 3, 1, 2).reshape(-1, 6, 12)  # B_t[j, 3 i + k] = d p_t,i[k] / d q_j
+
+    def _wrench_map(self, q: np.ndarray) -> np.ndarray:
+        """[[I, 0], [0, (R_B E)']]: omega_world = R_B E Phidot, so tau enters as (R_B E)' tau."""
+        euler = q[:, 3:6]
+        out = np.zeros((q.shape[0], 6, 6))
+        out[:, 0:3, 0:3] = np.eye(3)
+        out[:, 3:6, 3:6] = np.swapaxes(body_rotation(euler) @ euler_rate_matrix(euler), 1, 2)
+        return out
+
+    def _forward_dynamics(self, q, v, u_e, q_l, lam) -> np.ndarray:
+        jac = self._foot_jacobians(np.concatenate([q, q_l], axis=1))[..., 0:6]  # (N, 4, 3, 6)
+        legs = np.einsum("nlij,nli->nj", jac, lam.reshape(-1, 4, 3))
+        rhs = u_e + legs - self._coriolis(q, v) - self._gravity(q)
+        return np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]
+
+    # -- public API (same as wair.Hrom) -------------------------------------------------------
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) = blockdiag(m I_3, E' I_B E), 6x6: kg on the position block, kg m^2 on the angles."""
+        (q,), b = _states("mass_matrix", q=(q, 6))
+        return _out(self._mass(q), b)
+
+    def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Coriolis and centrifugal vector [0, E' (I_B Edot Phidot + omega x I_B omega)], N and N m."""
+        (q, v), b = _states("coriolis", q=(q, 6), v=(v, 6))
+        return _out(self._coriolis(q, v), b)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Gravity vector [0, 0, m g, 0, 0, 0], N and N m."""
+        (q,), b = _states("gravity", q=(q, 6))
+        return _out(self._gravity(q), b)
+
+    def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """h(q, v) = Coriolis + gravity (eq. 8), N and N m."""
+        (q, v), b = _states("bias", q=(q, 6), v=(v, 6))
+        return _out(self._coriolis(q, v) + self._gravity(q), b)
+
+    def mass_matrix_and_bias(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(M(q), h(q, v)) in one call."""
+        (q, v), b = _states("mass_matrix_and_bias", q=(q, 6), v=(v, 6))
+        return _out(self._mass(q), b), _out(self._coriolis(q, v) + self._gravity(q), b)
+
+    def foot_positions(self, q_d: np.ndarray) -> np.ndarray:
+        """All four foot positions p_f,i (eq. 3), shape (4, 3) (batch: (N, 4, 3)), m, world."""
+        (q_d,), b = _states("foot_positions", q_d=(q_d, 18))
+        return _out(self._foot_positions(q_d), b)
+
+    def foot_position(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
+        """Foot position p_f,i of ``leg`` (eq. 3), shape (3,) (batch: (N, 3)), m, world."""
+        i = _leg_index(leg)
+        return self.foot_positions(q_d)[..., i, :]
+
+    def foot_jacobian(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
+        """J_i = d p_f,i / d q_d by central differences, shape (3, 18) (batch: (N, 3, 18))."""
+        i = _leg_index(leg)
+        return self.foot_jacobians(q_d)[..., i, :, :]
+
+    def foot_jacobians(self, q_d: np.ndarray) -> np.ndarray:
+        """All four J_i by central differences, shape (4, 3, 18) (batch: (N, 4, 3, 18))."""
+        (q_d,), b = _states("foot_jacobians", q_d=(q_d, 18))
+        return _out(self._foot_jacobians(q_d), b)
+
+    def thruster_positions(self, q: np.ndarray) -> np.ndarray:
+        """Thruster positions p_t,i = p_B + R_B l_t,i (eq. 4), shape (4, 3), m, world."""
+        (q,), b = _states("thruster_positions", q=(q, 6))
+        return _out(self._thruster_positions(q), b)
+
+    def thruster_map(self, q: np.ndarray) -> np.ndarray:
+        """B_t(q) = [(d p_t,i / dq)' ...] by central differences, 6x12, forces N world."""
+        (q,), b = _states("thruster_map", q=(q, 6))
+        return _out(self._thruster_map(q), b)
+
+    def thrust_generalized_force(self, q: np.ndarray, f_t: np.ndarray) -> np.ndarray:
+        """u_e = B_t f_t for the thruster forces ``f_t`` (12, N, world, FR, HR, FL, HL)."""
+        (q, f_t), b = _states("thrust_generalized_force", q=(q, 6), f_t=(f_t, 12))
+        return _out((self._thruster_map(q) @ f_t[..., None])[..., 0], b)
+
+    def wrench_generalized_force(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """u_e = [F, (R_B E)' tau] for a COM wrench ``w`` = [F (N), tau (N m)], world frame."""
+        (q, w), b = _states("wrench_generalized_force", q=(q, 6), w=(w, 6))
+        return _out((self._wrench_map(q) @ w[..., None])[..., 0], b)
+
+    def forward_dynamics(
+        self, q: np.ndarray, v: np.ndarray, u_e: np.ndarray, q_L: np.ndarray, lam: np.ndarray
+    ) -> np.ndarray:
+        """vdot = M^-1 (u_e + sum_i J_i[:, :6]' lambda_i - h) (eq. 8), m/s^2 and rad/s^2.
+
+        ``u_e`` (6, N and N m) is the generalised thrust force, ``q_L`` (12) the leg states,
+        ``lam`` (12) the foot forces in N, world frame, legs FR, HR, FL, HL.
+        """
+        args, b = _states("forward_dynamics", q=(q, 6), v=(v, 6), u_e=(u_e, 6), q_L=(q_L, 12), lam=(lam, 12))
+        return _out(self._forward_dynamics(*args), b)
+
+    def state_derivative(self, x: np.ndarray, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        """xdot = [v, qdot_L, vdot, u_L] (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18).
+
+        The massless legs are kinematic: u_L (12) are their joint accelerations.
+        """
+        (x, u, lam), b = _states("state_derivative", x=(x, 36), u=(u, 18), lam=(lam, 12))
+        q, q_l, v, qdot_l = x[:, 0:6], x[:, 6:18], x[:, 18:24], x[:, 24:36]
+        vdot = self._forward_dynamics(q, v, u[:, 0:6], q_l, lam)
+        return _out(np.concatenate([v, qdot_l, vdot, u[:, 6:18]], axis=1), b)
