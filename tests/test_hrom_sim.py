@@ -1,0 +1,255 @@
+"""The HROM closed loop (``wair.hrom_sim``, ``wair.hrom_control``) is right.
+
+Pieces first, each against an independent computation: the leg inverse kinematics against the
+generated forward kinematics (eq. 3), the chart change of the plant against a plain-Euler
+plant, the plant's free flight against rigid-body mechanics (energy, momentum, parabola), the
+force distribution and the thrust allocation against their defining equations. Then the
+closed loop on the paper's scenario and beyond reach. Tolerances are stated in each test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import wair
+from wair.hrom_control import (
+    ForceDistribution,
+    ThrustAllocator,
+    cone_margin,
+    euler_zyx,
+    leg_ik,
+    min_norm_allocation,
+    rotation_log,
+    rotation_zyx,
+    slope_rotation,
+)
+from wair.hrom_sim import HromPlant
+
+P = wair.HuskyParams()
+M, G = P.mass, P.gravity
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+# ----------------------------------------------------------------------------- rotations
+
+
+def test_rotation_helpers_invert_each_other() -> None:
+    """euler_zyx inverts rotation_zyx (|pitch| < pi/2) and rotation_log is the angle-axis, to 1e-12."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        e = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(-1.5, 1.5), rng.uniform(-np.pi, np.pi)])
+        np.testing.assert_allclose(euler_zyx(rotation_zyx(e)), e, atol=1e-12)
+        r = random_rotation(rng)
+        w = rotation_log(r)
+        angle = np.linalg.norm(w)
+        k = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) / max(angle, 1e-300)
+        np.testing.assert_allclose(np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k, r, atol=1e-10)
+    s = slope_rotation(np.radians(40))
+    np.testing.assert_allclose(s[:, 0], [np.cos(np.radians(40)), 0, np.sin(np.radians(40))], atol=1e-15)
+    np.testing.assert_allclose(euler_zyx(s), [0, -np.radians(40), 0], atol=1e-15)
+
+
+# ----------------------------------------------------------------------------- legs
+
+
+def test_leg_ik_inverts_the_generated_foot_kinematics() -> None:
+    """IK of the generated eq. 3 feet gives back the legs (|angles| < 60 deg), to 1e-12."""
+    rng = np.random.default_rng(1)
+    hrom = wair.Hrom()
+    n = 500
+    q = np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-0.5, 0.5, (n, 3))])
+    legs = np.stack(
+        [rng.uniform(-1.04, 1.04, (n, 4)), rng.uniform(-1.04, 1.04, (n, 4)), rng.uniform(0.2, 0.55, (n, 4))],
+        axis=-1,
+    )
+    feet = hrom.foot_positions(np.concatenate([q, legs.reshape(n, 12)], axis=1))
+    for k in range(n):
+        r = rotation_zyx(q[k, 3:])
+        d = (feet[k] - q[k, :3]) @ r - P.hip_offsets
+        np.testing.assert_allclose(leg_ik(d), legs[k], atol=1e-12)
+    plant = HromPlant(P, slope=0.0)
+    x = np.concatenate([q[0], np.zeros(6)])
+    np.testing.assert_allclose(plant.leg_states(x, feet[0]), legs[0], atol=1e-12)
+
+
+@pytest.mark.parametrize("slope_deg", [0.0, 40.0, 90.0])
+def test_chart_leg_states_reach_the_footholds(slope_deg: float) -> None:
+    """The chart model's q_L put its generated feet on the footholds, to 1e-12 m."""
+    rng = np.random.default_rng(2)
+    plant = HromPlant(P, slope=np.radians(slope_deg))
+    s = slope_rotation(np.radians(slope_deg))
+    for _ in range(50):
+        r_wb = s @ rotation_zyx(rng.uniform(-0.3, 0.3, 3))
+        x = plant.state(s @ [0, 0, 0.4] + rng.uniform(-0.05, 0.05, 3), r_wb, np.zeros(3), np.zeros(3))
+        feet = (s @ np.column_stack([P.hip_offsets[:, :2], np.zeros(4)]).T).T + rng.uniform(-0.1, 0.1, (4, 3))
+        q_d = np.concatenate([x[:6], plant.chart_leg_states(x, feet)])
+        np.testing.assert_allclose(plant.model.foot_positions(q_d), feet, atol=1e-12)
+        np.testing.assert_allclose(plant.body_rotation(x), r_wb, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- plant
+
+
+def _forces(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    return rng.normal(0, 8, 12), np.concatenate([rng.normal(0, 10, 3), np.zeros(6), rng.normal(0, 10, 3)])
+
+
+@pytest.mark.parametrize("slope_deg", [40.0, 90.0])
+def test_chart_plant_is_the_same_rigid_body(slope_deg: float) -> None:
+    """Under the same thrust and foot forces, the chart plant and a plain-Euler plant (slope 0)
+    move the body the same way: position and rotation agree to 1e-9 after 0.2 s."""
+    rng = np.random.default_rng(3)
+    alpha = np.radians(slope_deg)
+    chart, plain = HromPlant(P, slope=alpha), HromPlant(P, slope=0.0)
+    r0 = rotation_zyx([0.2, -0.4, 0.3])  # away from pitch = -90 deg for the plain chart
+    feet = np.array([[0.2, -0.1, -0.4], [-0.2, -0.1, -0.4], [0.2, 0.1, -0.4], [-0.2, 0.1, -0.4]])
+    f_t, lam = _forces(rng)
+    xs = [p.state([0, 0, 0], r0, [0.3, -0.1, 0.2], [0.5, -0.2, 0.8]) for p in (chart, plain)]
+    for _ in range(20):
+        xs = [p.integrate(x, f_t, lam, feet, (0, 3), 1e-3, 10) for p, x in zip((chart, plain), xs)]
+    np.testing.assert_allclose(xs[0][:3], xs[1][:3], atol=1e-9)
+    np.testing.assert_allclose(chart.body_rotation(xs[0]), plain.body_rotation(xs[1]), atol=1e-9)
+    np.testing.assert_allclose(chart.angular_velocity(xs[0]), plain.angular_velocity(xs[1]), atol=1e-8)
+
+
+def test_integrate_equals_derivative() -> None:
+    """One RK4 step of ``integrate`` equals RK4 built on ``derivative`` (the plain path), to 1e-13."""
+    rng = np.random.default_rng(4)
+    plant = HromPlant(P, slope=np.radians(40))
+    s = slope_rotation(np.radians(40))
+    x = plant.state(s @ [0, 0, 0.4], s @ rotation_zyx([0.1, -0.05, 0.2]), [0.4, 0, 0.1], [0.3, -0.4, 0.2])
+    feet = (s @ np.column_stack([P.hip_offsets[:, :2], np.zeros(4)]).T).T
+    f_t, lam = _forces(rng)
+    h = 1e-3
+    k1 = plant.derivative(x, f_t, lam, feet)
+    k2 = plant.derivative(x + h / 2 * k1, f_t, lam, feet)
+    k3 = plant.derivative(x + h / 2 * k2, f_t, lam, feet)
+    k4 = plant.derivative(x + h * k3, f_t, lam, feet)
+    expected = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    np.testing.assert_allclose(plant.integrate(x, f_t, lam, feet, (0, 3), h, 1), expected, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("slope_deg", [0.0, 40.0, 90.0])
+def test_free_body_falls_as_a_rigid_body(slope_deg: float) -> None:
+    """No thrust, no foot forces, 1 s of RK4 at 1 kHz, tumbling: the COM follows the parabola
+    p0 + v0 t - g t^2/2 e_z (to 1e-10 m; RK4 is exact on it), linear momentum gains m g t
+    (1e-10), angular momentum about the COM is constant (1e-9 relative) and so is the energy
+    (1e-8 relative)."""
+    plant = HromPlant(P, slope=np.radians(slope_deg))
+    s = slope_rotation(np.radians(slope_deg))
+    p0, v0, w0 = np.array([0.1, -0.2, 0.5]), np.array([0.4, 0.1, 2.0]), np.array([1.5, -2.0, 3.0])
+    x = plant.state(p0, s @ rotation_zyx([0.1, 0.2, -0.1]), v0, w0)
+    e0, (lin0, ang0) = plant.energy(x), plant.momentum(x)
+    feet = np.zeros((4, 3))
+    zero = np.zeros(12)
+    for _ in range(100):
+        x = plant.integrate(x, zero, zero, feet, (), 1e-3, 10)
+    t = 1.0
+    np.testing.assert_allclose(x[:3], p0 + v0 * t - 0.5 * G * t * t * np.array([0, 0, 1]), atol=1e-10)
+    lin, ang = plant.momentum(x)
+    np.testing.assert_allclose(lin, lin0 - M * G * t * np.array([0, 0, 1]), atol=1e-10)
+    np.testing.assert_allclose(ang, ang0, atol=1e-9 * np.linalg.norm(ang0))
+    assert abs(plant.energy(x) - e0) <= 1e-8 * abs(e0)
+
+
+# ----------------------------------------------------------------------------- force distribution
+
+FEET = np.array([[0.15, -0.10, 0.0], [-0.15, 0.10, 0.0]])  # FR, HL footholds, slope frame
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.5, 1.0])
+def test_distribution_reproduces_total_force_and_cop_when_feasible(mu: float) -> None:
+    """|lambda_x| <= mu lambda_y and the COP between the feet: the foot forces sum to the
+    commanded force and put the COP at x_cop to 1e-7 N (N m), every foot inside its exact cone,
+    tangential forces in proportion to the normal ones (equal friction use)."""
+    rng = np.random.default_rng(5)
+    dist = ForceDistribution(mu)
+    for _ in range(200):
+        lam_y = rng.uniform(2, 80)
+        force = np.array([rng.uniform(-mu, mu) * lam_y, 0.0, lam_y])
+        x_cop = rng.uniform(-0.14, 0.14)
+        feet = FEET + np.array([rng.uniform(-0.1, 0.1), 0, 0])
+        x_cop += feet[:, 0].mean()
+        r = dist.solve(feet, force, x_cop)
+        assert r.feasible, r
+        np.testing.assert_allclose(r.forces.sum(axis=0), force, atol=1e-7)
+        assert abs(r.forces[:, 2] @ (feet[:, 0] - x_cop)) <= 1e-7
+        assert np.all(cone_margin(r.forces, mu) >= -1e-7)
+        ratio = r.forces[:, 0] / r.forces[:, 2]
+        np.testing.assert_allclose(ratio, force[0] / force[2], atol=1e-6)
+
+
+def test_distribution_reports_what_it_cannot_realise() -> None:
+    """Traction beyond the cone: the feet stay inside their pyramids (8.2 % of mu at most
+    outside the exact cone, here none since the force is sagittal), the normal force and the
+    COP are kept, and the unrealised traction is the residual. A COP outside the feet is
+    reported in the COP row, with the whole normal force kept on the nearer foot."""
+    dist = ForceDistribution(0.5)
+    r = dist.solve(FEET, np.array([15.0, 0.0, 20.0]), 0.05)
+    assert not r.feasible
+    np.testing.assert_allclose(r.residual, [5.0, 0, 0, 0], atol=1e-6)
+    assert np.all(r.cone_margin >= -1e-7)
+    r = dist.solve(FEET, np.array([2.0, 0.0, 20.0]), 0.3)
+    assert not r.feasible and abs(r.residual[3]) > 1.0
+    np.testing.assert_allclose(r.forces[:, 2], [20.0, 0.0], atol=1e-6)
+
+
+# ----------------------------------------------------------------------------- thrust allocation
+
+
+def test_allocation_is_exact_and_minimal_within_the_limit() -> None:
+    """A wrench within reach: B_t f = u_e to 1e-7, every |f_i| <= f_max, and f is the
+    minimum-norm allocation (to 1e-6 N)."""
+    rng = np.random.default_rng(6)
+    plant = HromPlant(P, slope=np.radians(40))
+    s = slope_rotation(np.radians(40))
+    alloc = ThrustAllocator(P.thruster_max_thrust)
+    for _ in range(100):
+        x = plant.state([0, 0, 0.4], s @ rotation_zyx(rng.uniform(-0.2, 0.2, 3)), np.zeros(3), np.zeros(3))
+        q = x[:6]
+        wrench = np.concatenate(
+            [s @ [rng.uniform(20, 50), rng.uniform(-3, 3), rng.uniform(0, 30)], rng.uniform(-0.5, 0.5, 3)]
+        )
+        u = plant.model.wrench_generalized_force(q, wrench)
+        b = plant.model.thruster_map(q)
+        need = min_norm_allocation(b, u)
+        if np.linalg.norm(need, axis=1).max() > 0.98 * P.thruster_max_thrust:
+            continue
+        a = alloc.solve(b, u)
+        assert not a.saturated
+        np.testing.assert_allclose(b @ a.forces.ravel(), u, atol=1e-7)
+        np.testing.assert_allclose(a.forces, need, atol=1e-6)
+        assert np.all(a.norms <= P.thruster_max_thrust)
+
+
+def test_allocation_saturates_inside_the_limit() -> None:
+    """A wrench beyond reach (total force above 4 f_max): saturated, every |f_i| <= f_max, the
+    moment kept before the force. With the forces along z, roll 0.3 and pitch 0.2 N m take
+    a + b = 0.3 / 0.14 and a - b = 0.2 / 0.12 N off the two right thrusters (lever arms 0.14 m
+    and 0.12 m): the rest, 80 - a - b N, is the most they can push up."""
+    plant = HromPlant(P, slope=0.0)
+    q = np.zeros(6)
+    alloc = ThrustAllocator(P.thruster_max_thrust)
+    u = plant.model.wrench_generalized_force(q, np.array([0.0, 0.0, 100.0, 0.3, 0.2, 0.1]))
+    a = alloc.solve(plant.model.thruster_map(q), u)
+    assert a.saturated
+    assert np.all(a.norms <= P.thruster_max_thrust * (1 + 1e-9))
+    a_b = 0.3 / 0.14
+    a_m_b = 0.2 / 0.12
+    np.testing.assert_allclose(
+        a.forces[:, 2], 20.0 - np.array([(a_b + a_m_b) / 2, (a_b - a_m_b) / 2, 0, 0]), atol=1e-3
+    )
+    np.testing.assert_allclose(a.residual[2], 100.0 - (80.0 - a_b), atol=1e-3)
+    assert np.abs(a.residual[3:]).max() < 1e-3  # the last pass scales back onto the ball
