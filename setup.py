@@ -18,8 +18,7 @@ setup(
             "wair._ext",
             sources=["src/wair/_ext.c", *GENERATED],
             include_dirs=["generated", numpy.get_include()],
-            extra_compile_args=["-O3", "-fno-math-errno", "-std=c99", "-fopenmp"],
-            extra_link_args=["-fopenmp"],
+            extra_compile_args=["-O3", "-fno-math-errno", "-std=c99"],
         )
     ]
 )

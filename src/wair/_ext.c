@@ -14,9 +14,6 @@
 
 #include "wair_registry.h"
 
-/* Batches at least this large are evaluated by all cores (OpenMP), smaller ones by one. */
-#define WAIR_PARALLEL_BATCH 4096
-
 typedef struct {
     PyObject_HEAD
     const wair_function_info *info;
@@ -144,13 +141,9 @@ static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
         if (batch < 0) {
             self->fn(in, out);
         } else {
-            /* Large batches are split across the cores; each state is independent. */
-            int threads = batch >= WAIR_PARALLEL_BATCH;
-            (void)threads;
+            /* One thread on purpose: on a shared machine, worker threads that wait for a busy
+             * core cost more than they save. The GIL is released, so callers can split. */
             Py_BEGIN_ALLOW_THREADS
-#ifdef _OPENMP
-#pragma omp parallel for schedule(static) if (threads)
-#endif
             for (npy_intp k = 0; k < batch; k++) {
                 const double *ink[WAIR_MAX_IN];
                 double *outk[WAIR_MAX_OUT];
