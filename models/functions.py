@@ -119,7 +119,7 @@ def all_functions() -> tuple[Function, ...]:
         ),
         Function(
             "foot_jacobians",
-            "Foot Jacobians J_i = d p_f,i / d q_d, eq. 7.",
+            "Foot Jacobians J_i = d p_f,i / d q_d, eq. 8.",
             (q_d, p),
             (_out("J", jac, "4x3x18, m/m and m/rad; leg-major", (4, 3, 18)),),
         ),
@@ -149,7 +149,7 @@ def all_functions() -> tuple[Function, ...]:
         ),
         Function(
             "forward_dynamics",
-            "vdot = M^-1 (u_e + sum_i J_i' lambda_i - h), eq. 7.",
+            "vdot = M^-1 (u_e + sum_i J_i' lambda_i - h), eq. 8.",
             (
                 q,
                 vel,

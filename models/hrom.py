@@ -35,7 +35,7 @@ class Hrom:
         self.v = _vec("v", 6)  # v = qdot
         self.q_leg = _vec("qL", 12)  # eq. 2: [phi_i, gamma_i, l_i] per leg
         self.qdot_leg = _vec("qLd", 12)
-        self.u_e = _vec("ue", 6)  # thrust wrench as a generalised force (eq. 7)
+        self.u_e = _vec("ue", 6)  # thrust wrench as a generalised force (eq. 8)
         self.u_leg = _vec("uL", 12)  # leg joint accelerations (massless legs are kinematic)
         self.lam = _vec("lam", 12)  # foot forces lambda_i, world frame, FR, HR, FL, HL
         self.f_thrust = _vec("ft", 12)  # thruster forces, world frame, FR, HR, FL, HL
@@ -104,7 +104,7 @@ class Hrom:
 
     @cached_property
     def foot_jacobians(self) -> list[sp.Matrix]:
-        """J_i = d p_f,i / d q_d, 3x18 each (eq. 7)."""
+        """J_i = d p_f,i / d q_d, 3x18 each (eq. 8)."""
         return [self.foot_position(i).jacobian(self.q_d) for i in range(4)]
 
     def thruster_position(self, i: int) -> sp.Matrix:
@@ -139,7 +139,7 @@ class Hrom:
 
     @cached_property
     def forward_dynamics(self) -> sp.Matrix:
-        """vdot = M^-1 (u_e + sum_i J_i,q' lambda_i - h), eq. 7 solved for vdot.
+        """vdot = M^-1 (u_e + sum_i J_i,q' lambda_i - h), eq. 8 solved for vdot.
 
         J_i,q are the first six columns of J_i: the leg columns of J_i' lambda_i are joint
         torques, carried by the leg motors since the legs are massless.

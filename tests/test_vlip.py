@@ -143,8 +143,23 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
         (lambda v: wair.Vlip(backend="numba"), r"backend: expected one of"),
         (lambda v: wair.Vlip(params={"mass": 8}), r"params: expected a wair.HuskyParams"),
         (lambda v: wair.HuskyParams(vlip_height=-0.4), r"vlip_height: expected a positive value"),
+        (lambda v: wair.HuskyParams(mass="8"), r"mass: expected real numbers of shape \(\)"),
+        (lambda v: v.com_accel(["0", "1"], np.zeros(2), 0.0), r"argument 'x' must be real numbers.*str"),
+        (lambda v: v.com_accel([True, False], np.zeros(2), 0.0), r"argument 'x' must be real numbers.*bool"),
     ],
 )
 def test_bad_input_raises_a_clear_error(call, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         call(wair.Vlip())
+
+
+def test_params_are_immutable_so_a_built_model_cannot_go_stale() -> None:
+    import dataclasses
+
+    p = wair.HuskyParams()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.mass = 100.0  # type: ignore[misc]
+    with pytest.raises(ValueError, match="read-only"):
+        p.inertia[0, 0] = 1.0
+    heavier = dataclasses.replace(p, mass=10.0)
+    assert wair.Vlip(heavier).com_accel(np.zeros(2), np.array([10.0, 0.0]), 0.0) == pytest.approx(-1.0)

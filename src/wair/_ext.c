@@ -33,8 +33,19 @@ static PyArrayObject *convert(const wair_function_info *info, int i, PyObject *o
         Py_INCREF(obj);
         arr = (PyArrayObject *)obj;
     } else {
+        /* Convert in two steps so that strings, booleans and objects are refused rather than
+         * parsed, and complex or extended precision is refused rather than truncated. */
+        PyArrayObject *raw = (PyArrayObject *)PyArray_FromAny(obj, NULL, 0, 0, 0, NULL);
+        if (raw && !PyArray_ISINTEGER(raw) && !PyArray_ISFLOAT(raw)) {
+            PyErr_Format(PyExc_ValueError, "%s: argument '%s' must be real numbers, shape (%d,) or (N, %d); got dtype %s",
+                         info->name, name, n, n, PyArray_DESCR(raw)->typeobj->tp_name);
+            Py_DECREF(raw);
+            return NULL;
+        }
         PyArray_Descr *descr = PyArray_DescrFromType(NPY_DOUBLE);
-        arr = (PyArrayObject *)PyArray_FromAny(obj, descr, 0, 0, NPY_ARRAY_CARRAY_RO, NULL);
+        arr = raw ? (PyArrayObject *)PyArray_FromAny((PyObject *)raw, descr, 0, 0, NPY_ARRAY_CARRAY_RO, NULL) : NULL;
+        if (!raw) Py_DECREF(descr);
+        Py_XDECREF(raw);
         if (arr == NULL) {
             PyObject *type, *value, *tb;
             PyErr_Fetch(&type, &value, &tb);

@@ -99,7 +99,7 @@ class Hrom(Compiled):
     def forward_dynamics(
         self, q: np.ndarray, v: np.ndarray, u_e: np.ndarray, q_L: np.ndarray, lam: np.ndarray
     ) -> np.ndarray:
-        """vdot = M^-1 (u_e + sum_i J_i' lambda_i - h) (eq. 7), m/s^2 and rad/s^2.
+        """vdot = M^-1 (u_e + sum_i J_i' lambda_i - h) (eq. 8), m/s^2 and rad/s^2.
 
         ``u_e`` (6) is the generalised thrust force, ``q_L`` (12) the leg states, ``lam`` (12)
         the foot forces in N, world frame, legs FR, HR, FL, HL.

@@ -29,12 +29,14 @@ def _default(name: str):
     )
 
 
-@dataclass
+@dataclass(frozen=True)
 class HuskyParams:
     """Physical parameters of Husky, SI units, body frame x forward, y left, z up.
 
     ``HuskyParams()`` gives the defaults of ``data/husky.toml`` (the file says where each value
     comes from); keywords override them. Rows of the 4x3 arrays are legs FR, HR, FL, HL.
+    Immutable (arrays read-only), since models copy the values when built: change a robot with
+    ``dataclasses.replace(params, mass=9.0)`` and build a new model.
     """
 
     mass: float = _default("mass")  # kg
@@ -51,15 +53,18 @@ class HuskyParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             expected = np.shape(_MODEL.get(f.name, _LIMITS.get(f.name)))
-            try:
-                value = np.array(getattr(self, f.name), dtype=float)
-            except (TypeError, ValueError) as err:
-                raise ValueError(f"HuskyParams.{f.name}: expected real numbers of shape {expected}") from err
+            raw = np.asarray(getattr(self, f.name))
+            if raw.dtype.kind not in "iuf":
+                raise ValueError(
+                    f"HuskyParams.{f.name}: expected real numbers of shape {expected}, got {raw.dtype}"
+                )
+            value = raw.astype(float)
             if value.shape != expected:
                 raise ValueError(f"HuskyParams.{f.name}: expected shape {expected}, got {value.shape}")
             if not np.all(np.isfinite(value)):
                 raise ValueError(f"HuskyParams.{f.name}: contains NaN or inf")
-            setattr(self, f.name, float(value) if value.shape == () else value)
+            value.flags.writeable = False
+            object.__setattr__(self, f.name, float(value) if value.shape == () else value)
         for name in (
             "mass",
             "gravity",
