@@ -25,6 +25,7 @@ Frames (SI units, radians):
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +53,31 @@ def rot_z(a: float) -> np.ndarray:
 
 def rotation_zyx(euler: np.ndarray) -> np.ndarray:
     """``Rz(yaw) Ry(pitch) Rx(roll)`` of ``euler = [roll, pitch, yaw]`` (rad), body to world."""
-    return rot_z(euler[2]) @ rot_y(euler[1]) @ rot_x(euler[0])
+    roll, pitch, yaw = float(euler[0]), float(euler[1]), float(euler[2])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def world_angular_velocity(euler: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """omega (rad/s, world) = R E(Phi) Phidot of ZYX angles ``euler`` and their ``rates``:
+    yawdot e_z + pitchdot Rz e_y + rolldot Rz Ry e_x."""
+    pitch, yaw = float(euler[1]), float(euler[2])
+    dr, dp, dy = float(rates[0]), float(rates[1]), float(rates[2])
+    cp, sp, cy, sy = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    return np.array([cy * cp * dr - sy * dp, sy * cp * dr + cy * dp, dy - sp * dr])
 
 
 def euler_zyx(rotation: np.ndarray) -> np.ndarray:
@@ -92,6 +117,23 @@ def rotation_log(rotation: np.ndarray) -> np.ndarray:
     if axis_sin @ axis < 0:
         axis = -axis
     return axis / np.linalg.norm(axis) * angle
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors (NumPy's cross costs ~20 us on them)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _moment(points: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """sum_i points_i x forces_i of (n, 3) arrays."""
+    m0 = m1 = m2 = 0.0
+    for (a0, a1, a2), (b0, b1, b2) in zip(points.tolist(), forces.tolist()):
+        m0 += a1 * b2 - a2 * b1
+        m1 += a2 * b0 - a0 * b2
+        m2 += a0 * b1 - a1 * b0
+    return np.array([m0, m1, m2])
 
 
 def slope_rotation(slope: float) -> np.ndarray:
@@ -205,7 +247,7 @@ class Distribution:
     ``forces`` (n_feet, 3): foot forces on the robot, N, slope frame S. ``residual`` (4): the
     part of [F_x, F_y, F_z (N), COP moment (N m)] not realised (0 when feasible).
     ``cone_margin`` (n_feet): ``mu f_n - |f_t|``, N, of the exact cone. ``status`` the ProxSuite
-    status name, ``iterations``, ``solve_time_us``.
+    status name, ``iterations``, ``solve_time_us`` (wall time of the whole call).
     """
 
     forces: np.ndarray
@@ -235,9 +277,11 @@ class ForceDistribution:
 
         sum_i (|f_t,i|^2 / n_i + eps f_z,i^2) + rho . (s+ + s-)
 
-    where n_i is the normal force the two equalities of f_z imply for a pair of feet (for any
-    other count, the mean): tangential forces in proportion to the normal ones, the split that
-    keeps every foot equally far from slipping. The slacks carry an exact (L1) penalty: when
+    where n_i is the share of the normal force the two equalities of f_z imply for a pair of
+    feet (for any other count, equal shares): tangential forces in proportion to the normal
+    ones, the split that keeps every foot equally far from slipping. The shares depend on the
+    footholds and the COP only, so within a gait step only the right-hand side changes and
+    ProxSuite keeps its factorisation. The slacks carry an exact (L1) penalty: when
     the commanded force and COP are realisable they are realised exactly (to the solver
     tolerance, 1e-9), and when they are not the QP returns the closest realisable forces and
     the unrealised part in ``residual``, in the order: the normal force is kept first (penalty
@@ -277,6 +321,7 @@ class ForceDistribution:
         self._h[nf:, nf:] = 1e-8 * np.eye(8)
         self._qp, self._proxqp = _proxqp(self._n, 4, n_in)
         self._initialised = False
+        self._key = None
 
     def normal_split(self, feet_x: np.ndarray, normal: float, x_cop: float) -> np.ndarray:
         """Normal forces (N) that the total ``normal`` and the COP ``x_cop`` (m, S-x) imply."""
@@ -298,22 +343,28 @@ class ForceDistribution:
             raise ValueError(f"force: expected 3 finite numbers (N, slope frame), got {force!r}")
         if not np.isfinite(x_cop) or not np.all(np.isfinite(feet)):
             raise ValueError("feet and x_cop: expected finite positions in m")
+        t0 = time.perf_counter_ns()
         nf = 3 * self.n_feet
-        normals = np.maximum(self.normal_split(feet[:, 0], force[2], x_cop), 1e-3 * max(force[2], 1.0))
-        h = self._h
-        for i in range(self.n_feet):
-            w = 2.0 / normals[i]
-            h[3 * i, 3 * i] = h[3 * i + 1, 3 * i + 1] = w
-            h[3 * i + 2, 3 * i + 2] = 2e-6 * w
         a = self._a
-        a[3, 2:nf:3] = feet[:, 0] - x_cop
-        b = np.array([force[0], force[1], force[2], 0.0])
         qp = self._qp
-        if self._initialised:
-            qp.update(H=h, A=a, b=b, update_preconditioner=False)
+        b = np.array([force[0], force[1], force[2], 0.0])
+        key = (tuple(feet[:, 0].tolist()), float(x_cop))
+        if key != self._key:  # new stance: new weights and COP row; else only b changes
+            self._key = key
+            shares = np.maximum(self.normal_split(feet[:, 0], 1.0, x_cop), 1e-3)
+            h = self._h
+            for i in range(self.n_feet):
+                w = 2.0 / shares[i]
+                h[3 * i, 3 * i] = h[3 * i + 1, 3 * i + 1] = w
+                h[3 * i + 2, 3 * i + 2] = 2e-6 * w
+            a[3, 2:nf:3] = feet[:, 0] - x_cop
+            if self._initialised:
+                qp.update(H=h, A=a, b=b, update_preconditioner=False)
+            else:
+                qp.init(h, self._g, a, b, self._c, self._l, self._u)
+                self._initialised = True
         else:
-            qp.init(h, self._g, a, b, self._c, self._l, self._u)
-            self._initialised = True
+            qp.update(b=b, update_preconditioner=False)
         _solve(qp, self._proxqp)
         z = qp.results.x
         forces = z[:nf].reshape(self.n_feet, 3).copy()
@@ -325,7 +376,7 @@ class ForceDistribution:
             cone_margin=cone_margin(forces, self.mu),
             status=_status_name(info.status),
             iterations=int(info.iter),
-            solve_time_us=float(info.solve_time),
+            solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
         )
 
 
@@ -339,7 +390,10 @@ class Allocation:
     ``forces`` (4, 3): thruster forces, N, world frame, rows FR, HR, FL, HL, each within the
     limit. ``residual`` (6): the part of the desired generalised force not realised (N, N m).
     ``norms`` (4): |f_i|, N. ``saturated``: the desired force could not be realised within
-    the limit. ``status``, ``iterations`` (all QP passes), ``solve_time_us``.
+    the limit. ``status`` ("min_norm" when the closed form sufficed, else ProxSuite's),
+    ``iterations`` (all QP passes), ``solve_time_us`` (wall time of the whole call);
+    ``needed``: the largest thruster force of the minimum-norm allocation, N, whatever the
+    limit (what the task asks of the thrusters).
     """
 
     forces: np.ndarray
@@ -349,6 +403,7 @@ class Allocation:
     status: str
     iterations: int
     solve_time_us: float
+    needed: float
 
 
 class ThrustAllocator:
@@ -408,19 +463,42 @@ class ThrustAllocator:
             c[2 * i, 3 * i : 3 * i + 3] = first[i]
             c[2 * i + 1, 3 * i : 3 * i + 3] = second[i]
 
-    def solve(self, thruster_map: np.ndarray, u_des: np.ndarray) -> Allocation:
-        """Thruster forces (4, 3, N, world) for the generalised force ``u_des`` (6, N and N m)."""
+    def solve(self, thruster_map: np.ndarray, u_des: np.ndarray, fast_path: bool = True) -> Allocation:
+        """Thruster forces (4, 3, N, world) for the generalised force ``u_des`` (6, N and N m).
+
+        ``fast_path``: first try the minimum-norm solution ``B' (B B')^-1 u`` in closed form;
+        when every thruster is within the limit it is the QP's optimum (the cost's unconstrained
+        minimiser on the equality, inside every constraint) and no QP is solved.
+        """
+        t0 = time.perf_counter_ns()
         b_t = np.asarray(thruster_map, dtype=float)
         u_des = np.asarray(u_des, dtype=float)
         if b_t.shape != (6, 12) or u_des.shape != (6,):
             raise ValueError(f"thruster_map (6, 12) and u_des (6,) expected, got {b_t.shape}, {u_des.shape}")
         if not (np.all(np.isfinite(b_t)) and np.all(np.isfinite(u_des))):
             raise ValueError("thruster_map and u_des: expected finite numbers")
+        f_max = self.f_max
+        need = (b_t.T @ np.linalg.solve(b_t @ b_t.T, u_des)).reshape(4, 3)
+        need_norms = np.sqrt((need * need).sum(axis=1))
+        needed = float(need_norms.max())
+        if fast_path and needed <= f_max:
+            big = need_norms > 1e-6 * f_max
+            self._planes[big] = need[big] / need_norms[big, None]
+            return Allocation(
+                forces=need,
+                residual=u_des - b_t @ need.ravel(),
+                norms=need_norms,
+                saturated=False,
+                status="min_norm",
+                iterations=0,
+                solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
+                needed=needed,
+            )
         self._a[:, :12] = b_t
         first = self._planes.copy()
         second = first.copy()
         qp = self._qp
-        iterations, solve_time, status = 0, 0.0, "PROXQP_NOT_RUN"
+        iterations, status = 0, "PROXQP_NOT_RUN"
         forces = np.zeros((4, 3))
         for _ in range(self.max_passes):
             self._set_planes(first, second)
@@ -432,24 +510,23 @@ class ThrustAllocator:
             _solve(qp, self._proxqp)
             info = qp.results.info
             iterations += int(info.iter)
-            solve_time += float(info.solve_time)
             status = _status_name(info.status)
             forces = qp.results.x[:12].reshape(4, 3).copy()
-            norms = np.linalg.norm(forces, axis=1)
-            outside = norms > self.f_max * (1.0 + 1e-6)
+            norms = np.sqrt((forces * forces).sum(axis=1))
+            outside = norms > f_max * (1.0 + 1e-6)
             if not np.any(outside):
                 break
             second[outside] = forces[outside] / norms[outside, None]
-        norms = np.linalg.norm(forces, axis=1)
-        over = norms > self.f_max
+        norms = np.sqrt((forces * forces).sum(axis=1))
+        over = norms > f_max
         if np.any(over):
-            forces[over] *= (self.f_max / norms[over])[:, None]
-            norms = np.minimum(norms, self.f_max)
-        big = norms > 1e-6 * self.f_max
+            forces[over] *= (f_max / norms[over])[:, None]
+            norms = np.minimum(norms, f_max)
+        big = norms > 1e-6 * f_max
         self._planes[big] = forces[big] / norms[big, None]
         residual = u_des - b_t @ forces.ravel()
         scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # N m -> N at a 0.1 m lever
-        saturated = bool(np.max(np.abs(residual * scale)) > 1e-6 * max(1.0, self.f_max))
+        saturated = bool(np.max(np.abs(residual * scale)) > 1e-6 * max(1.0, f_max))
         return Allocation(
             forces=forces,
             residual=residual,
@@ -457,7 +534,8 @@ class ThrustAllocator:
             saturated=saturated,
             status=status,
             iterations=iterations,
-            solve_time_us=solve_time,
+            solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
+            needed=needed,
         )
 
 
@@ -490,5 +568,176 @@ class AttitudeLaw:
         """(torque (3, N m, world), error (3, rad, world rotation vector))."""
         e = rotation_log(r_wb @ r_target.T)
         inertia_w = r_wb @ inertia_b @ r_wb.T
-        tau = inertia_w @ (-self.kp * e - self.kd * omega) + np.cross(omega, inertia_w @ omega)
+        tau = inertia_w @ (-self.kp * e - self.kd * omega) + _cross(omega, inertia_w @ omega)
         return tau, e
+
+
+# ----------------------------------------------------------------------------- posture
+
+
+def posture_pitch(centroid: np.ndarray, force_s: np.ndarray, moment_y: float, near: float) -> float:
+    """Body pitch psi (rad, about S-y, from the slope-aligned pose) that makes thrust shared
+    evenly among the thrusters produce the moment ``moment_y`` (N m, about S-y) about the COM.
+
+    Evenly shared thrust ``F`` (``force_s``, N, slope frame) acts at the thrusters' centroid
+    ``c`` (``centroid``, m, body frame), at ``Ry(psi) c`` in S when the body is pitched by psi
+    from the slope. Its moment about S-y is ``A cos(psi) - B sin(psi)`` with
+    ``A = c_z F_x - c_x F_z`` and ``B = c_x F_x + c_z F_z``; of the two solutions the one nearest
+    ``near`` (rad) is returned. If the moment is out of reach of the lever (``|moment_y| >
+    |c| |F|``) the pitch of the largest moment of that sign is returned.
+    """
+    cx, cz = float(centroid[0]), float(centroid[2])
+    fx, fz = float(force_s[0]), float(force_s[2])
+    a, b = cz * fx - cx * fz, cx * fx + cz * fz
+    r = math.hypot(a, b)
+    if r < 1e-12:
+        return near
+    delta = math.atan2(b, a)
+    c = math.acos(max(-1.0, min(1.0, moment_y / r)))
+    roots = [-delta + c, -delta - c]
+    roots = [math.remainder(x - near, 2 * math.pi) + near for x in roots]
+    return min(roots, key=lambda x: abs(x - near))
+
+
+# ----------------------------------------------------------------------------- the controller
+
+
+@dataclass(frozen=True)
+class HromSettings:
+    """Settings of the HROM controller and of the checks of a run. SI units, rad.
+
+    ``posture``: the attitude target. "thrust" (default): the slope-aligned pose pitched about
+    S-y by ``posture_pitch`` so that evenly shared thrust also cancels the feet's moment about
+    the COM (thrust vectoring by posture, low-pass filtered with ``posture_time_constant`` and
+    limited to +-``posture_pitch_max``); "slope": the slope-aligned pose itself.
+    """
+
+    posture: str = "thrust"
+    posture_pitch_max: float = math.radians(45.0)
+    posture_time_constant: float = 0.2  # s
+    attitude_frequency: float = 25.0  # rad/s, natural frequency of the attitude PD
+    attitude_damping: float = 1.0
+    com_frequency: float = 10.0  # rad/s, PD of the COM's normal height and lateral offset
+    com_damping: float = 1.0
+    foot_force_min: float = 0.0  # N, least normal force of a stance foot
+    swing_height: float = 0.05  # m, swing-foot lift (drawing and leg limits only)
+    attitude_bound: float = math.radians(5.0)  # rad, |attitude - target| beyond it: "attitude"
+    tracking_bound: float = 0.05  # m, |COM - reference| along the slope beyond it: "tracking"
+    offset_bound: float = 0.02  # m, |normal height - y0| or |lateral| beyond it: "tracking"
+    divergence_attitude: float = math.radians(60.0)  # rad: the run stops, the body is lost
+    divergence_offset: float = 0.5  # m: the run stops
+    backend: str = "sympy"
+
+    def __post_init__(self) -> None:
+        if self.posture not in ("thrust", "slope"):
+            raise ValueError(f"posture: expected 'thrust' or 'slope', got {self.posture!r}")
+        for name in ("posture_time_constant", "attitude_frequency", "attitude_damping", "com_frequency"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: expected a positive number, got {value!r}")
+
+
+@dataclass
+class ControlStep:
+    """What ``HromController.step`` decides for one control interval (held over it).
+
+    ``foot_forces`` (n_stance, 3): foot forces on the robot, N, world; ``distribution``: the
+    force-distribution result (forces in S); ``thrust_force_s`` (3): the thrusters' total
+    force, N, S; ``wrench`` (6): the thrusters' desired [force, moment about the COM], world;
+    ``allocation``: the thruster forces; ``thrust_needed``: the largest thruster force the
+    minimum-norm allocation of the desired wrench needs, N (whatever the limit);
+    ``attitude_error`` (3): rotation vector of R_WB R_target', rad, world; ``pitch``: the
+    posture pitch of the target about S-y, rad.
+    """
+
+    foot_forces: np.ndarray
+    distribution: Distribution
+    thrust_force_s: np.ndarray
+    wrench: np.ndarray
+    allocation: Allocation
+    thrust_needed: float
+    attitude_error: np.ndarray
+    pitch: float
+
+
+class HromController:
+    """Steps 2 and 3 of the stack under the VLIP MPC, for one robot on one slope.
+
+    Given the MPC's force u0 = [lambda_x, lambda_y] and COP, and the VLIP's COM acceleration
+    of eq. 12 under it:
+
+    - the ``ForceDistribution`` QP splits the ground force ``(-lambda_x, 0, lambda_y)`` (S)
+      between the stance feet with their COP at x_cop;
+    - the thrusters' force is eq. 10's, ``F = m a - m g - sum_i f_i`` in S with ``a =
+      [xddot_VLIP, a_lat, a_n]`` and the realised foot forces (equal to eq. 10's F_x, F_y when
+      the distribution is exact), where ``a_lat``, ``a_n`` are a PD (``com_frequency``,
+      ``com_damping``) holding the COM on the VLIP's plane and at its height y0: zero in the
+      nominal motion;
+    - the thrusters' moment about the COM is ``-sum_i (p_f,i - p_B) x lambda_i`` (cancelling
+      the feet's) plus ``AttitudeLaw`` (a PD on SO(3) to the posture target);
+    - the generalised force of that world wrench (``Hrom.wrench_generalized_force``) is
+      allocated to the thrusters by ``ThrustAllocator`` with the generated ``thruster_map``.
+
+    ``model`` is the plant's ``Hrom`` (its parameters in the plant's chart, see
+    ``HromPlant``): the wrench and thruster maps take the plant's coordinates ``q``.
+    """
+
+    def __init__(self, model, params, slope: float, mu: float, settings: HromSettings | None = None) -> None:
+        self.model = model
+        self.params = params
+        self.slope = float(slope)
+        self.settings = s = HromSettings() if settings is None else settings
+        self.r_ws = slope_rotation(self.slope)
+        self.g_s = self.r_ws.T @ np.array([0.0, 0.0, -params.gravity])
+        self.distribution = ForceDistribution(mu, 2, s.foot_force_min)
+        self.allocator = ThrustAllocator(params.thruster_max_thrust)
+        self.allocator.reset(self.r_ws @ (-self.g_s))
+        w = s.attitude_frequency
+        self.attitude = AttitudeLaw(kp=w * w, kd=2.0 * s.attitude_damping * w)
+        self._kp, self._kd = s.com_frequency**2, 2.0 * s.com_damping * s.com_frequency
+        self.centroid = np.asarray(params.thruster_offsets, dtype=float).mean(axis=0)
+        self.pitch = 0.0  # filtered posture pitch, rad
+
+    def forces(self, p_b, pdot, u0, x_cop: float, xddot: float, feet_s: np.ndarray):
+        """(distribution, foot forces world (n, 3), thrust force S (3), feet's moment world (3),
+        raw posture pitch (rad)) for the COM at ``p_b`` moving at ``pdot`` (m, m/s, world)."""
+        m, y0 = self.params.mass, self.params.vlip_height
+        r_ws = self.r_ws
+        s_pos, s_vel = r_ws.T @ p_b, r_ws.T @ pdot
+        d = self.distribution.solve(feet_s, np.array([-u0[0], 0.0, u0[1]]), x_cop)
+        lam_w = d.forces @ r_ws.T
+        kp, kd = self._kp, self._kd
+        a_s = np.array([xddot, -kp * s_pos[1] - kd * s_vel[1], -kp * (s_pos[2] - y0) - kd * s_vel[2]])
+        f_s = m * a_s - m * self.g_s - d.forces.sum(axis=0)
+        tau_feet = _moment(feet_s @ r_ws.T - p_b, lam_w)
+        if self.settings.posture == "thrust":
+            raw = posture_pitch(self.centroid, f_s, -float(tau_feet[1]), self.pitch)
+            limit = self.settings.posture_pitch_max
+            raw = min(max(raw, -limit), limit)
+        else:
+            raw = 0.0
+        return d, lam_w, f_s, tau_feet, raw
+
+    def start(self, p_b, pdot, u0, x_cop: float, xddot: float, feet_s: np.ndarray) -> np.ndarray:
+        """Settle the posture filter for a start at rest in the posture; returns R_target."""
+        self.pitch = 0.0
+        self.pitch = self.forces(p_b, pdot, u0, x_cop, xddot, feet_s)[4]
+        self.allocator.reset(self.r_ws @ (-self.g_s))
+        return self.r_ws @ rot_y(self.pitch)
+
+    def step(
+        self, q, p_b, pdot, r_wb, omega, u0, x_cop: float, xddot: float, feet_s, dt: float
+    ) -> ControlStep:
+        """One control interval of ``dt`` (s): plant coordinates ``q``, COM ``p_b``, ``pdot``
+        (world), body rotation ``r_wb`` and angular velocity ``omega`` (world), the MPC's
+        ``u0`` and ``x_cop``, the VLIP's ``xddot`` (m/s^2) and the stance feet ``feet_s``
+        (n, 3, S)."""
+        d, lam_w, f_s, tau_feet, raw = self.forces(p_b, pdot, u0, x_cop, xddot, feet_s)
+        self.pitch += min(1.0, dt / self.settings.posture_time_constant) * (raw - self.pitch)
+        r_target = self.r_ws @ rot_y(self.pitch)
+        tau_att, err = self.attitude.torque(r_wb, r_target, omega, self.params.inertia)
+        wrench = np.concatenate([self.r_ws @ f_s, tau_att - tau_feet])
+        u_des = self.model.wrench_generalized_force(q, wrench)
+        b_t = self.model.thruster_map(q)
+        a = self.allocator.solve(b_t, u_des)
+        return ControlStep(lam_w, d, f_s, wrench, a, a.needed, err, self.pitch)
