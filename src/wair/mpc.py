@@ -1,0 +1,537 @@
+"""QP model-predictive control of the VLIP (paper section "MPC with QP", eqs. 14-18), ProxSuite.
+
+Frames and units. Inputs and outputs of :meth:`Mpc.solve` are in the slope frame: x along
+the slope (m, up), forces u = [lambda_x, lambda_y] (N) with the signs of eq. 10. Inside, the
+state is written in the COP frame, xi = [x_com - x_cop, xdot_com], so the prediction model
+depends on where the COM is relative to the COP only (eq. 11) and a COP step is a jump of xi.
+
+The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
+
+    min_U  ||Z - Z_ref||_Q^2 + ||U - U_hold||_R^2
+    s.t.   Z = H U + W xi_0 + V                        (condensed prediction, eq. 15)
+           -lambda_x_max <= lambda_x,k <= lambda_x_max
+           lambda_min    <= lambda_y,k <= lambda_y_max
+           |lambda_x,k|  <= mu lambda_y,k              (both sides; the paper prints one)
+
+- Model: ``vlip.linearise`` (the generated C) about (xi_lin, u_lin) gives xdot ~ A x + B u + c,
+  discretised by ``discretisation``: "euler" (the paper's F = I + A dt, G = B dt, g = c dt) or
+  "zoh" (exact for forces held over a step). The affine term is kept: V stacks its
+  contribution sum_{j<k} F^j g, so the prediction is exact at the linearisation point.
+- Linearisation rule: the QP Hessian depends on the linearisation only, so it is rebuilt (and
+  passed to ProxSuite) only when the model is re-linearised. The point is the COP-frame origin,
+  xi = 0, with the current velocity and the last applied force (``linearise_about="cop"``): the
+  COP rule of the simulator keeps the COM swinging symmetrically about the COP, so xi = 0 is
+  the centre of every swing, the COP-frame model is unchanged by a COP step, and the only model
+  error is the bilinear remainder xi (lambda_y - lambda_y,lin) / (m y0) of eq. 12, exact zero
+  while the normal force stays at the point. The model is re-linearised at the first solve and
+  whenever the applied lambda_y has drifted by more than ``relinearise_dlambda`` (N) from the
+  point; for a stride s the remainder is then at most (s/2) dlambda / (m y0), 0.16 m/s^2 with
+  the defaults. ``linearise_about="state"`` linearises about the current state instead and
+  also re-linearises when the COM has moved ``relinearise_dx`` (m) from the point (measured:
+  four times the rebuilds and slightly worse tracking). ``relinearise_dlambda=inf`` gives the
+  paper's LTI model about the first point; 0 re-linearises whenever lambda_y changes.
+- Solver: ``proxsuite.proxqp.dense`` on the condensed QP (``backend="dense"``), or
+  ``proxsuite.proxqp.sparse`` on the uncondensed QP with the states as variables and the
+  dynamics as equalities (``backend="sparse"``, cost linear in the horizon). The QP object is
+  built once; each step passes only the new linear term (and, sparse, the initial-state
+  equality), the Hessian (sparse: the dynamics) only after re-linearising, and warm-starts from
+  the previous solution. The first solve after construction or after a failure is cold (a
+  warm-started solve before any solve crashes ProxSuite 0.8.0).
+- Failures: a solve whose status is not "solved", or whose u_0 is not finite or violates a
+  constraint by more than ``check_tol`` (N), is counted as a failure and u_0 is replaced by a
+  fallback, reported in the result: "plan" (the next input of the last successful plan, while
+  it lasts, i.e. for up to horizon - 1 consecutive failures) or "hold" (the last applied
+  force). Either is then projected onto the bounds and the cone (lambda_y first, so a lower
+  bound above an upper bound yields lambda_min), so the applied force is always finite.
+- Timing: ``solve_time_us`` is the wall time of the whole :meth:`Mpc.solve` call (QP data
+  update, ProxSuite solve, checks and extraction of u_0), not ProxSuite's internal timer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sps
+from proxsuite import proxqp
+
+from .vlip import DISCRETISATIONS, Vlip, discretise_affine
+
+BACKENDS = ("dense", "sparse")
+
+# Defaults (SI units); the module docstring says why.
+LAMBDA_MIN = 5.0  # N, minimum normal force (eq. 18)
+LAMBDA_X_MAX = 200.0  # N, |lambda_x| bound
+LAMBDA_Y_MAX = 200.0  # N, lambda_y upper bound
+Q_POSITION = 1e6  # 1/m^2
+Q_VELOCITY = 3e4  # 1/(m/s)^2
+R_LAMBDA_X = 1.0  # 1/N^2
+R_LAMBDA_Y = 0.1  # 1/N^2
+RELINEARISE_DLAMBDA = 5.0  # N, drift of the applied normal force that triggers re-linearising
+RELINEARISE_DX = 0.05  # m, drift of the COM that triggers it (linearise_about="state" only)
+LINEARISE_ABOUT = ("cop", "state")
+
+_STATUS = {
+    proxqp.PROXQP_SOLVED: "solved",
+    proxqp.PROXQP_MAX_ITER_REACHED: "max_iter",
+    proxqp.PROXQP_PRIMAL_INFEASIBLE: "primal_infeasible",
+    proxqp.PROXQP_DUAL_INFEASIBLE: "dual_infeasible",
+    proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE: "closest_primal_feasible",
+    proxqp.PROXQP_NOT_RUN: "not_run",
+}
+
+
+@dataclass
+class MpcResult:
+    """One MPC step. Forces in N, slope frame, [lambda_x, lambda_y]."""
+
+    u0: np.ndarray  # (2,) the force to apply (the QP's u_0, or the fallback)
+    status: str  # "solved", or why not: "max_iter", "primal_infeasible", "not_finite", ...
+    iterations: int  # ProxSuite iterations of this solve
+    solve_time_us: float  # wall time of the whole step, us
+    plan: np.ndarray  # (horizon, 2) the QP's U (NaN where the solve gave none)
+    fallback: str  # "" when u0 is the QP's, else "plan" or "hold"
+    relinearised: bool  # whether the model (and the Hessian) was rebuilt this step
+
+    @property
+    def success(self) -> bool:
+        return self.status == "solved"
+
+
+@dataclass
+class QpData:
+    """The QP of the last solve: min 1/2 U'HU + g'U s.t. A U = b, l <= C U <= u, lb <= U <= ub.
+
+    Dense backend: U is the inputs, A and b are empty. Sparse backend: U = [inputs, states],
+    the dynamics are A U = b and the force bounds are rows of C (lb, ub are +-inf).
+    """
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    l: np.ndarray  # noqa: E741 (the solvers' name)
+    u: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+    n_inputs: int  # the first n_inputs entries of U are the forces
+
+
+def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact zero-order-hold (F, G, g) of xdot = A x + B u + c with two states over ``dt`` (s).
+
+    F = e^{A dt} and [G, g] = Phi [B, c] with Phi = int_0^dt e^{A s} ds, from a Taylor series of
+    the 2x2 matrices in plain floats (Horner, with scaling and squaring), which is ten times
+    faster than the block matrix exponential of ``wair.discretise_affine(..., "zoh")``; the
+    tests hold the two together to 1e-12.
+    """
+    if a.shape != (2, 2):
+        raise ValueError(f"zoh: expected a 2x2 A, got {a.shape}")
+    h = float(dt)
+    m00, m01, m10, m11 = float(a[0, 0]) * h, float(a[0, 1]) * h, float(a[1, 0]) * h, float(a[1, 1]) * h
+    squarings = 0
+    while max(abs(m00) + abs(m01), abs(m10) + abs(m11)) > 0.5:
+        m00, m01, m10, m11, h = 0.5 * m00, 0.5 * m01, 0.5 * m10, 0.5 * m11, 0.5 * h
+        squarings += 1
+    # P = sum_k M^k / (k+1)! = I + M/2 (I + M/3 (I + ...)), M = A h, ||M|| <= 1/2: 14 terms.
+    p00, p01, p10, p11 = 1.0, 0.0, 0.0, 1.0
+    for k in range(15, 1, -1):
+        p00, p01, p10, p11 = (
+            1.0 + (m00 * p00 + m01 * p10) / k, (m00 * p01 + m01 * p11) / k,
+            (m10 * p00 + m11 * p10) / k, 1.0 + (m10 * p01 + m11 * p11) / k,
+        )  # fmt: skip
+    # e^{A h} = I + M P, Phi(h) = h P; doubling: Phi(2h) = (I + e^{A h}) Phi(h), e^{2Ah} = e^{Ah}^2.
+    f00, f01 = 1.0 + m00 * p00 + m01 * p10, m00 * p01 + m01 * p11
+    f10, f11 = m10 * p00 + m11 * p10, 1.0 + m10 * p01 + m11 * p11
+    q00, q01, q10, q11 = h * p00, h * p01, h * p10, h * p11
+    for _ in range(squarings):
+        q00, q01, q10, q11 = (
+            q00 + f00 * q00 + f01 * q10, q01 + f00 * q01 + f01 * q11,
+            q10 + f10 * q00 + f11 * q10, q11 + f10 * q01 + f11 * q11,
+        )  # fmt: skip
+        f00, f01, f10, f11 = (
+            f00 * f00 + f01 * f10, f00 * f01 + f01 * f11, f10 * f00 + f11 * f10, f10 * f01 + f11 * f11,
+        )  # fmt: skip
+    phi = np.array([[q00, q01], [q10, q11]])
+    return np.array([[f00, f01], [f10, f11]]), phi @ b, phi @ c
+
+
+class Mpc:
+    """Condensed QP-MPC of the VLIP over ``horizon`` steps of ``dt`` (s), friction ``mu``.
+
+    ``solve(x0, x_ref, x_cop)`` takes the current state [x_com, xdot_com] (m, m/s, slope frame),
+    the reference states X_ref,1..N of the horizon (shape (horizon, 2)) and the COP position
+    x_cop (m), and returns an :class:`MpcResult` whose ``u0`` is the force to apply over the
+    next ``dt``. See the module docstring for the cost, the constraints and the rules.
+    """
+
+    def __init__(
+        self,
+        vlip: Vlip,
+        horizon: int = 5,
+        dt: float = 0.01,
+        mu: float = 0.5,
+        *,
+        discretisation: str = "euler",
+        lambda_min: float = LAMBDA_MIN,
+        lambda_x_max: float = LAMBDA_X_MAX,
+        lambda_y_max: float = LAMBDA_Y_MAX,
+        q_position: float = Q_POSITION,
+        q_velocity: float = Q_VELOCITY,
+        r_lambda_x: float = R_LAMBDA_X,
+        r_lambda_y: float = R_LAMBDA_Y,
+        linearise_about: str = "cop",
+        relinearise_dlambda: float = RELINEARISE_DLAMBDA,
+        relinearise_dx: float = RELINEARISE_DX,
+        backend: str = "dense",
+        eps_abs: float = 1e-9,
+        max_iter: int = 100,
+        check_tol: float = 1e-6,
+    ) -> None:
+        if not isinstance(vlip, Vlip):
+            raise ValueError(f"vlip: expected a wair.Vlip, got {type(vlip).__name__}")
+        _check_int("horizon", horizon, 1)
+        _check_int("max_iter", max_iter, 1)
+        if discretisation not in DISCRETISATIONS:
+            raise ValueError(f"discretisation: expected one of {DISCRETISATIONS}, got {discretisation!r}")
+        if linearise_about not in LINEARISE_ABOUT:
+            raise ValueError(f"linearise_about: expected one of {LINEARISE_ABOUT}, got {linearise_about!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+        for name, value in {
+            "dt": dt, "mu": mu, "q_position": q_position, "q_velocity": q_velocity,
+            "r_lambda_x": r_lambda_x, "r_lambda_y": r_lambda_y, "eps_abs": eps_abs, "check_tol": check_tol,
+        }.items():  # fmt: skip
+            _check_real(name, value, positive=True)
+        for name, value in {
+            "lambda_min": lambda_min, "lambda_x_max": lambda_x_max, "lambda_y_max": lambda_y_max,
+        }.items():  # fmt: skip
+            _check_real(name, value, positive=False)
+        _check_real("relinearise_dx", relinearise_dx, positive=False, allow_inf=True)
+        _check_real("relinearise_dlambda", relinearise_dlambda, positive=False, allow_inf=True)
+        # A lower bound above an upper one is accepted on purpose: the QP is then infeasible
+        # and every step is a counted failure with a fallback, which is what a run reports.
+        self.vlip = vlip
+        self.horizon = n = int(horizon)
+        self.dt = float(dt)
+        self.mu = float(mu)
+        self.discretisation = discretisation
+        self.backend = backend
+        self.lambda_min = float(lambda_min)
+        self.lambda_x_max = float(lambda_x_max)
+        self.lambda_y_max = float(lambda_y_max)
+        self.weights = {"q_position": float(q_position), "q_velocity": float(q_velocity)}
+        self.weights |= {"r_lambda_x": float(r_lambda_x), "r_lambda_y": float(r_lambda_y)}
+        self.linearise_about = linearise_about
+        self.relinearise_dlambda = float(relinearise_dlambda)
+        self.relinearise_dx = float(relinearise_dx) if linearise_about == "state" else math.inf
+        self.eps_abs = float(eps_abs)
+        self.max_iter = int(max_iter)
+        self.check_tol = float(check_tol)
+
+        nu = 2 * n
+        self._q = np.tile([float(q_position), float(q_velocity)], n)
+        self._r = np.tile([float(r_lambda_x), float(r_lambda_y)], n)
+        # U_hold = P Z_ref (COP frame): lambda_x,hold,k = lambda_min (x - dt xdot / 2)_ref,k / y0.
+        k_hold = self.lambda_min / vlip.params.vlip_height
+        p_hold = np.zeros((nu, nu))
+        for k in range(n):
+            p_hold[2 * k, 2 * k] = k_hold
+            p_hold[2 * k, 2 * k + 1] = -0.5 * self.dt * k_hold
+        self._p_hold = p_hold
+        self._rp = self._r[:, None] * p_hold
+        # Constant constraint data: force bounds as box constraints, the cone as 2 rows per step.
+        self._lb = np.tile([-self.lambda_x_max, self.lambda_min], n)
+        self._ub = np.tile([self.lambda_x_max, self.lambda_y_max], n)
+        self._cone = np.zeros((nu, nu))
+        for k in range(n):
+            self._cone[2 * k, 2 * k : 2 * k + 2] = [1.0, -self.mu]  # lambda_x - mu lambda_y <= 0
+            self._cone[2 * k + 1, 2 * k : 2 * k + 2] = [-1.0, -self.mu]  # -lambda_x - mu lambda_y <= 0
+        self._cone_l = np.full(nu, -np.inf)
+        self._cone_u = np.zeros(nu)
+        # Condensing work arrays. Block (i, j) of the condensed H is F^(i-j) G for j <= i.
+        i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        self._block_index = np.where(j <= i, i - j + 1, 0)  # 0 picks the zero block
+        self._blocks = np.zeros((n + 1, 2, 2))
+        self._ab = np.empty((2, n + 1))  # F^k = a_k I + b_k F (Cayley-Hamilton)
+        self._g_aug = np.empty((2, 3))
+        self._eye2 = np.eye(2)
+        self._lower = np.kron(np.tril(np.ones((n, n))), np.eye(2))  # block lower-triangular ones
+        self._neg_rp = -self._rp
+        # d(w)/d(x_cop) on the COP-frame quantities: -1 on x_0's position and on each reference position.
+        self._cop_shift = np.zeros(nu + 2)
+        self._cop_shift[0 : nu + 2 : 2] = -1.0
+        # The linear term is g = M w with w = [x_0, Z_ref (flattened), x_cop, 1], slope frame.
+        self._w = np.empty(nu + 4)
+        self._w[-1] = 1.0
+        if backend == "dense":
+            self._M = np.empty((nu, nu + 4))
+        else:
+            # U = [inputs, states]; g = [-R U_hold, -Q Z_ref] in the COP frame, constant in w.
+            e = np.zeros(nu)
+            e[0::2] = 1.0
+            m = np.zeros((2 * nu, nu + 4))
+            m[:nu, 2 : 2 + nu] = -self._rp
+            m[:nu, 2 + nu] = self._rp @ e
+            m[nu:, 2 : 2 + nu] = -np.diag(self._q)
+            m[nu:, 2 + nu] = self._q * e
+            self._M = m
+            self._Mb = np.zeros((2, nu + 4))  # first dynamics row: b_0 = F xi_0 + gd = Mb w
+            self._b_eq = np.zeros(nu)
+            self._A_eq = np.zeros((nu, 2 * nu))
+            for k in range(n):
+                self._A_eq[2 * k : 2 * k + 2, nu + 2 * k : nu + 2 * k + 2] = np.eye(2)
+        self._ref_shape = (n, 2)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the warm start, the linearisation point, the last plan and the last force."""
+        self._qp = None
+        self._cold = True
+        self._xi_lin = math.nan  # COP-frame position of the linearisation point, m
+        self._ly_lin = math.nan  # lambda_y of the linearisation point, N
+        self._u_last = np.array([0.0, self.lambda_min])  # last applied force
+        self._plan = None  # last successful plan, (horizon, 2)
+        self._plan_age = 0  # steps since that plan was computed
+        self._H = self._g = None
+        self._model = None  # (F, G, gd) of the current linearisation
+
+    # ------------------------------------------------------------------ model
+    def _discretise(self, xi: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, b, c = self.vlip.linearise(xi, u, 0.0)  # COP frame: x_cop = 0
+        if self.discretisation == "zoh":
+            return zoh(a, b, c, self.dt)
+        return discretise_affine(a, b, c, self.dt, "euler")
+
+    def _condense(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> None:
+        """Hessian and linear-term map of the condensed QP for x_{k+1} = F x_k + G u_k + gd."""
+        n = self.horizon
+        nu = 2 * n
+        # Powers of the 2x2 F by Cayley-Hamilton, F^2 = tr F F - det F I, so F^k = a_k I + b_k F
+        # with a scalar recursion: O(N) floats instead of N matrix products.
+        tr, det = float(f[0, 0] + f[1, 1]), float(f[0, 0] * f[1, 1] - f[0, 1] * f[1, 0])
+        ab = self._ab
+        a, b = 1.0, 0.0
+        for k in range(n + 1):
+            ab[0, k], ab[1, k] = a, b
+            a, b = -det * b, a + tr * b
+        pw = np.multiply.outer(ab[0], self._eye2) + np.multiply.outer(ab[1], f)  # F^0 .. F^N
+        ga = self._g_aug
+        ga[:, :2], ga[:, 2] = g, gd
+        fg = np.multiply.outer(ab[0, :n], ga) + np.multiply.outer(ab[1, :n], f @ ga)  # F^k [G, gd]
+        self._blocks[1:] = fg[:, :, :2]  # block 0 stays zero
+        hc = self._blocks[self._block_index].transpose(0, 2, 1, 3).reshape(nu, nu)
+        v = self._lower @ fg[:, :, 2].reshape(nu)  # V_k = sum_{j<k} F^j gd
+        hq = hc.T * self._q  # H' Q
+        hess = hq @ hc
+        hess.flat[:: nu + 1] += self._r
+        # g = H'Q (W xi_0 + V - Z_ref) - R U_hold(Z_ref) with xi_0 = x_0 - [x_cop, 0] and the
+        # COP-frame Z_ref = Z_ref - x_cop [1, 0, 1, 0, ...]: g = M [x_0, Z_ref, x_cop, 1].
+        m = self._M
+        np.matmul(hq, pw[1:].reshape(nu, 2), out=m[:, 0:2])  # H'Q W, W = [F; F^2; ...; F^N]
+        np.subtract(self._neg_rp, hq, out=m[:, 2 : 2 + nu])
+        np.matmul(m[:, : 2 + nu], self._cop_shift, out=m[:, 2 + nu])
+        np.matmul(hq, v, out=m[:, 3 + nu])
+        self._H = hess
+
+    def _uncondensed(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> None:
+        """Dynamics rows of the uncondensed QP: X_{k+1} - F X_k - G u_k = gd, X_1 - G u_0 = F xi_0 + gd."""
+        n = self.horizon
+        nu = 2 * n
+        a = self._A_eq
+        for k in range(n):
+            a[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = -g
+            if k > 0:
+                a[2 * k : 2 * k + 2, nu + 2 * k - 2 : nu + 2 * k] = -f
+        self._b_eq[2:] = np.tile(gd, n - 1)
+        mb = self._Mb
+        mb[:, 0:2] = f
+        mb[:, 2 + nu] = -f[:, 0]
+        mb[:, 3 + nu] = gd
+
+    def _relinearise(self, xi0: float, xdot0: float) -> None:
+        u = self._u_last
+        if self.linearise_about == "cop":
+            xi0 = 0.0
+        f, g, gd = self._discretise(np.array([xi0, xdot0]), u)
+        if self.backend == "dense":
+            self._condense(f, g, gd)
+        else:
+            self._uncondensed(f, g, gd)
+        self._model = (f, g, gd)
+        self._xi_lin, self._ly_lin = xi0, float(u[1])
+
+    # ------------------------------------------------------------------ solver
+    def _new_qp(self):
+        nu = 2 * self.horizon
+        if self.backend == "dense":
+            qp = proxqp.dense.QP(nu, 0, nu, True)
+        else:
+            qp = proxqp.sparse.QP(2 * nu, nu, 2 * nu)
+        s = qp.settings
+        s.eps_abs = self.eps_abs
+        s.eps_rel = 0.0
+        # Without the duality-gap test, primal and dual residuals can pass with the wrong
+        # active set (u_0 off by 0.4 N measured at eps 1e-7); with it, one iteration mostly.
+        s.check_duality_gap = True
+        s.eps_duality_gap_abs = self.eps_abs
+        s.eps_duality_gap_rel = 0.0
+        # The Hessian is positive definite (R > 0): a tiny primal proximal weight and a small
+        # inequality penalty let one warm-started Newton step land on the solution.
+        s.default_rho = 1e-9
+        s.refactor_rho_threshold = 1e-10
+        s.default_mu_in = 1e-6
+        s.mu_min_in = 1e-9
+        s.max_iter = self.max_iter
+        s.max_iter_in = self.max_iter
+        s.initial_guess = proxqp.EQUALITY_CONSTRAINED_INITIAL_GUESS
+        if self.backend == "dense":
+            qp.init(self._H, self._g, None, None, self._cone, self._cone_l, self._cone_u, self._lb, self._ub)
+        else:
+            c, lo, hi = self._sparse_constraints()
+            h = sps.diags(np.concatenate([self._r, self._q])).tocsc()
+            qp.init(h, self._g, sps.csc_matrix(self._A_eq), self._b_eq, sps.csc_matrix(c), lo, hi)
+        return qp
+
+    def _sparse_constraints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        nu = 2 * self.horizon
+        c = np.zeros((2 * nu, 2 * nu))
+        c[:nu, :nu] = self._cone
+        c[nu:, :nu] = np.eye(nu)
+        return c, np.concatenate([self._cone_l, self._lb]), np.concatenate([self._cone_u, self._ub])
+
+    # ------------------------------------------------------------------ step
+    def solve(self, x0: np.ndarray, x_ref: np.ndarray, x_cop: float) -> MpcResult:
+        """One MPC step from state ``x0`` (m, m/s) toward ``x_ref`` ((horizon, 2)) about ``x_cop`` (m)."""
+        t0 = time.perf_counter_ns()
+        x0 = np.asarray(x0, dtype=float)
+        x_ref = np.asarray(x_ref, dtype=float)
+        if x0.shape != (2,):
+            raise ValueError(f"x0: expected shape (2,) [x_com, xdot_com], got {x0.shape}")
+        if x_ref.shape != self._ref_shape:
+            raise ValueError(f"x_ref: expected shape {self._ref_shape} (a state per step), got {x_ref.shape}")
+        nu = 2 * self.horizon
+        w = self._w
+        w[0:2] = x0
+        w[2 : 2 + nu] = x_ref.reshape(nu)
+        w[2 + nu] = x_cop
+        status, iterations, relin = "not_finite", 0, False
+        plan = None
+        if math.isfinite(w @ w):  # NaN or inf anywhere in the data (ProxSuite would spin on it)
+            xi0 = float(w[0]) - float(w[2 + nu])
+            # The point is NaN before the first solve, so "not <=" is True then.
+            relin = not (
+                abs(float(self._u_last[1]) - self._ly_lin) <= self.relinearise_dlambda
+                and (self.relinearise_dx == math.inf or abs(xi0 - self._xi_lin) <= self.relinearise_dx)
+            )
+            if relin:
+                self._relinearise(xi0, float(w[1]))
+            self._g = g = self._M @ w
+            qp = self._qp
+            if self.backend == "sparse":
+                self._b_eq[0:2] = self._Mb @ w
+            if qp is None:
+                self._qp = qp = self._new_qp()
+            elif self.backend == "dense":
+                if relin:
+                    qp.update(H=self._H, g=g)
+                else:
+                    qp.update(g=g)
+            elif relin:
+                qp.update(g=g, A=sps.csc_matrix(self._A_eq), b=self._b_eq)
+            else:
+                qp.update(g=g, b=self._b_eq)
+            if self._cold:
+                qp.settings.initial_guess = proxqp.EQUALITY_CONSTRAINED_INITIAL_GUESS
+            qp.solve()
+            res = qp.results
+            info = res.info
+            status = _STATUS.get(info.status, "unknown")
+            iterations = info.iter
+            plan = res.x[:nu].reshape(self._ref_shape).copy()  # res.x is a view into ProxSuite
+            lx, ly = float(plan[0, 0]), float(plan[0, 1])
+            if status == "solved" and not self._admissible(lx, ly):
+                status = "not_finite" if not math.isfinite(lx + ly) else "constraint_violation"
+        if status == "solved":
+            u0, fallback = plan[0], ""
+            self._plan, self._plan_age = plan, 0
+            if self._cold:
+                self._qp.settings.initial_guess = proxqp.WARM_START_WITH_PREVIOUS_RESULT
+                self._cold = False
+        else:
+            u0, fallback = self._fallback()
+            self._cold = True  # the next solve starts cold: the failed iterate is no warm start
+            if plan is None:
+                plan = np.full(self._ref_shape, np.nan)
+        self._u_last = u0
+        return MpcResult(u0, status, iterations, (time.perf_counter_ns() - t0) * 1e-3, plan, fallback, relin)
+
+    def _admissible(self, lx: float, ly: float) -> bool:
+        """Whether a force satisfies the bounds and the cone to ``check_tol`` (False for NaN)."""
+        tol = self.check_tol
+        return (
+            self.lambda_min - tol <= ly <= self.lambda_y_max + tol
+            and abs(lx) <= self.lambda_x_max + tol
+            and abs(lx) <= self.mu * ly + tol
+        )
+
+    def _fallback(self) -> tuple[np.ndarray, str]:
+        """The defined action when the QP gives no admissible u_0 (see the module docstring)."""
+        self._plan_age += 1
+        if self._plan is not None and self._plan_age < self.horizon:
+            u, kind = self._plan[self._plan_age], "plan"
+        else:
+            u, kind = self._u_last, "hold"
+        lx, ly = float(u[0]), float(u[1])
+        if not math.isfinite(lx + ly):
+            lx, ly = 0.0, self.lambda_min
+        ly = max(min(ly, self.lambda_y_max), self.lambda_min)
+        lx_max = min(self.lambda_x_max, self.mu * ly)
+        return np.array([min(max(lx, -lx_max), lx_max), ly]), kind
+
+    # ------------------------------------------------------------------ introspection
+    def qp(self) -> QpData:
+        """Copies of the QP data of the last solve (for reference solves and benchmarks)."""
+        if self._g is None:
+            raise RuntimeError("Mpc.qp: no QP yet; call solve first")
+        nu = 2 * self.horizon
+        if self.backend == "dense":
+            return QpData(
+                self._H.copy(), self._g.copy(), np.zeros((0, nu)), np.zeros(0), self._cone.copy(),
+                self._cone_l.copy(), self._cone_u.copy(), self._lb.copy(), self._ub.copy(), nu,
+            )  # fmt: skip
+        c, lo, hi = self._sparse_constraints()
+        h = np.diag(np.concatenate([self._r, self._q]))
+        inf = np.full(2 * nu, np.inf)
+        return QpData(h, self._g.copy(), self._A_eq.copy(), self._b_eq.copy(), c, lo, hi, -inf, inf, nu)
+
+    def predict(self, x0: np.ndarray, plan: np.ndarray, x_cop: float) -> np.ndarray:
+        """States X_1..X_N (slope frame, (horizon, 2)) that the current model predicts for ``plan``."""
+        if self._model is None:
+            raise RuntimeError("Mpc.predict: no model yet; call solve first")
+        f, g, gd = self._model
+        x = np.asarray(x0, dtype=float) - [x_cop, 0.0]
+        out = np.empty((self.horizon, 2))
+        for k in range(self.horizon):
+            x = f @ x + g @ np.asarray(plan[k], dtype=float) + gd
+            out[k] = x
+        out[:, 0] += x_cop
+        return out
+
+
+def _check_int(name: str, value, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        raise ValueError(f"{name}: expected an integer >= {low}, got {value!r}")
+
+
+def _check_real(name: str, value, positive: bool, allow_inf: bool = False) -> None:
+    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    ok = ok and not math.isnan(value) and (allow_inf or math.isfinite(value))
+    ok = ok and (value > 0 if positive else value >= 0)
+    if not ok:
+        kind = ("positive" if positive else "non-negative") + ("" if allow_inf else " finite")
+        raise ValueError(f"{name}: expected a {kind} number, got {value!r}")
