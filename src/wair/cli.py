@@ -307,11 +307,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     prog = "wair"
     try:
-        args = parser.parse_args(argv)
+        args, extra = parser.parse_known_args(argv)
         if args.command is None:
             parser.print_help(sys.stderr)
             return EXIT_USAGE
         prog = f"wair {args.command}"
+        if extra:
+            raise UsageError(f"unrecognized arguments: {' '.join(extra)}")
         return cmd_simulate(args) if args.command == "simulate" else cmd_sweep(args)
     except UsageError as err:
         print(f"{err.prog or prog}: error: {err}", file=sys.stderr)

@@ -31,7 +31,9 @@ The log has one row per MPC step, the state at the sample, the force applied ove
 from __future__ import annotations
 
 import math
+import sys
 import time
+import types
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -178,6 +180,10 @@ class Scenario:
             self.x0 + self.v_initial * self.t_step + self.v_final * (t - self.t_step),
         )
         return x, np.where(before, self.v_initial, self.v_final)
+
+    def reference_window(self, k: int) -> np.ndarray:
+        """The reference states the MPC sees at step ``k``: samples k+1 .. k+horizon, (horizon, 2)."""
+        return np.column_stack(self.reference(self.dt * np.arange(k + 1, k + 1 + self.horizon)))
 
     def mpc(self, vlip: Vlip) -> _mpc.Mpc:
         """The controller of this scenario."""
@@ -448,3 +454,18 @@ def summarise(
         "wall_time_s": float(wall_time_s),
         "realtime_factor": float(scenario.steps * scenario.dt / wall_time_s),
     }
+
+
+class _CallableModule(types.ModuleType):
+    """``wair.simulate`` names both this module and its function :func:`simulate`.
+
+    Importing the module makes the package attribute ``wair.simulate`` the module, which would
+    shadow the function ``wair/__init__`` exposes; calling the module runs :func:`simulate`, so
+    ``wair.simulate(...)`` and ``wair.simulate.Scenario`` both work.
+    """
+
+    def __call__(self, *args, **kwargs) -> Run:
+        return simulate(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -1,0 +1,311 @@
+"""The command line (wair.cli): outputs, bad inputs (exit 2, nothing written), the HROM hook."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import wair
+from wair import cli
+from wair.plots import FIGURES
+from wair.simulate import LOG_COLUMNS, read_log
+
+REQUIRED_LOG = ("t", "x", "xdot", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lambda_y", "F_x", "F_y",
+                "solve_us", "iterations", "status")  # fmt: skip
+REQUIRED_SUMMARY = ("steps", "qp_failures", "solve_time_us", "iterations", "tracking", "friction_cone",
+                    "min_normal_force_N", "thrust_N", "wall_time_s", "inputs")  # fmt: skip
+
+
+def _wair_script() -> str:
+    path = shutil.which("wair", path=os.path.dirname(sys.executable))
+    if path is None:
+        pytest.skip("the wair console script is not installed next to this Python")
+    return path
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+
+
+@pytest.fixture(scope="module")
+def sim_out(tmp_path_factory):
+    """One full default-length run through the CLI, figures included."""
+    base = tmp_path_factory.mktemp("cli")
+    out = base / "deep" / "sim"  # parents that do not exist yet
+    rc = cli.main(["simulate", "--out", str(out)])
+    assert rc == 0
+    return base, out
+
+
+def test_simulate_writes_everything(sim_out, capsys):
+    base, out = sim_out
+    names = set(_leftovers(out))
+    assert {"log.csv", "summary.json", *FIGURES} <= names
+    assert _leftovers(out.parent) == ["sim"]  # no temporary sibling left
+    log = read_log(out / "log.csv")
+    assert set(REQUIRED_LOG) <= set(log) and tuple(log) == LOG_COLUMNS
+    assert len(log["t"]) == 1000
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(REQUIRED_SUMMARY) <= set(summary)
+    for key in ("mean", "median", "p99", "max"):
+        assert key in summary["solve_time_us"]
+    assert {"position_rmse_m", "velocity_rmse_mps"} <= set(summary["tracking"])
+    assert {"max_ratio", "violations"} <= set(summary["friction_cone"])
+    assert {"max_along", "max_normal"} <= set(summary["thrust_N"])
+    assert summary["inputs"]["slope_deg"] == 40.0 and summary["inputs"]["horizon"] == 5
+    for name in FIGURES:
+        with Image.open(out / name) as im:
+            assert im.size[0] > 300 and im.size[1] > 200
+            if name.endswith(".gif"):
+                assert im.n_frames >= 20
+    assert oct((out).stat().st_mode & 0o777) != oct(0o700)  # not mkdtemp's private mode
+
+
+def test_cli_log_is_the_python_log(sim_out):
+    """``wair.simulate()`` returns the log and summary the CLI writes (up to the timings)."""
+    _, out = sim_out
+    log = read_log(out / "log.csv")
+    run = wair.simulate()
+    for c in LOG_COLUMNS:
+        if c in ("solve_us",):
+            continue
+        if log[c].dtype == object:
+            assert list(log[c]) == list(run.log[c])
+        else:
+            np.testing.assert_allclose(log[c], run.log[c], rtol=0, atol=1e-9)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["tracking"] == pytest.approx(run.summary["tracking"], abs=1e-9)
+
+
+def test_no_figures_and_replacing_an_existing_folder(tmp_path, capsys):
+    out = tmp_path / "sim"
+    out.mkdir()
+    (out / "stale.txt").write_text("old")
+    assert cli.main(["simulate", "--duration", "0.2", "--no-figures", "--out", str(out)]) == 0
+    assert _leftovers(out) == ["log.csv", "summary.json"]
+    assert _leftovers(tmp_path) == ["sim"]
+    printed = capsys.readouterr()
+    assert str(out) in printed.out and "log.csv" in printed.out and "summary.json" in printed.out
+    assert printed.err == ""  # quiet when stderr is not a terminal
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [(["--slope", "95"], "--slope"), (["--slope", "-5"], "--slope"), (["--mu", "0"], "--mu"),
+     (["--mu", "-1"], "--mu"), (["--horizon", "0"], "--horizon"), (["--horizon", "2.5"], "--horizon"),
+     (["--dt", "0"], "--dt"), (["--dt", "-0.01"], "--dt"), (["--duration", "0.001"], "--duration"),
+     (["--discretisation", "rk4"], "--discretisation"), (["--slope", "abc"], "--slope"),
+     (["--mu", "nan"], "--mu"), (["--dt", "inf"], "--dt"), (["--bogus"], "unrecognized")],
+)  # fmt: skip
+def test_bad_input_exits_2_writes_nothing(tmp_path, capsys, args, needle):
+    out = tmp_path / "a" / "sim"
+    assert cli.main(["simulate", *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("wair simulate: error:") and needle in err
+    assert _leftovers(tmp_path) == []
+
+
+def test_output_path_that_cannot_be_written(tmp_path, capsys):
+    afile = tmp_path / "file.txt"
+    afile.write_text("x")
+    for out in (afile, afile / "sim", afile / "deeper" / "sim"):
+        assert cli.main(["simulate", "--duration", "0.1", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--out" in err
+    assert _leftovers(tmp_path) == ["file.txt"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_read_only_parent(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        assert cli.main(["simulate", "--duration", "0.1", "--out", str(ro / "sim")]) == 2
+        assert _leftovers(ro) == []
+    finally:
+        ro.chmod(0o700)
+
+
+def test_failure_midway_leaves_nothing(tmp_path, monkeypatch):
+    import wair.plots
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("figure failed")
+
+    monkeypatch.setattr(wair.plots, "write_figures", boom)
+    out = tmp_path / "new" / "sim"
+    with pytest.raises(RuntimeError, match="figure failed"):
+        cli.main(["simulate", "--duration", "0.1", "--out", str(out)])
+    assert _leftovers(tmp_path) == []  # neither the temporary folder nor the created parent
+
+
+def test_failure_keeps_a_previous_folder(tmp_path, monkeypatch):
+    import wair.plots
+
+    out = tmp_path / "sim"
+    out.mkdir()
+    (out / "keep.txt").write_text("previous run")
+    monkeypatch.setattr(wair.plots, "write_figures", lambda *a, **k: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["simulate", "--duration", "0.1", "--out", str(out)])
+    assert _leftovers(tmp_path) == ["sim"] and _leftovers(out) == ["keep.txt"]
+
+
+def test_console_script_bad_input(tmp_path):
+    out = tmp_path / "sim"
+    p = subprocess.run(
+        [_wair_script(), "simulate", "--slope", "91", "--out", str(out)], capture_output=True, text=True
+    )
+    assert p.returncode == 2
+    assert p.stderr.count("\n") == 1 and "--slope" in p.stderr
+    assert not out.exists()
+
+
+def test_console_script_runs(tmp_path):
+    out = tmp_path / "sim"
+    p = subprocess.run(
+        [_wair_script(), "simulate", "--duration", "0.3", "--dt", "0.02", "--horizon", "3", "--mu", "0.7",
+         "--slope", "30", "--discretisation", "zoh", "--no-figures", "--out", str(out)],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert (
+        s["inputs"].items()
+        >= {"duration": 0.3, "dt": 0.02, "horizon": 3, "mu": 0.7, "slope_deg": 30.0}.items()
+    )
+    assert s["inputs"]["discretisation"] == "zoh" and s["steps"] == 15
+    assert str(out) in p.stdout
+
+
+def test_help_and_no_command(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["simulate", "--help"])
+    assert e.value.code == 0
+    assert "--discretisation" in capsys.readouterr().out
+    assert cli.main([]) == 2
+
+
+# ---------------------------------------------------------------------------------- HROM hook
+def _without_hrom(monkeypatch):
+    monkeypatch.setitem(sys.modules, "wair.hrom_sim", None)  # import raises ModuleNotFoundError
+    monkeypatch.delattr(wair, "hrom_sim", raising=False)
+
+
+def test_plant_hrom_missing_exits_2(tmp_path, capsys, monkeypatch):
+    _without_hrom(monkeypatch)
+    for cmd in (["simulate"], ["sweep", "--slopes", "0,10"]):
+        assert cli.main([*cmd, "--plant", "hrom", "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "hrom" in err
+    assert _leftovers(tmp_path) == []
+
+
+def test_plant_hrom_is_called_with_the_scenario(tmp_path, monkeypatch, capsys):
+    calls = []
+
+    def simulate_hrom(scenario, out_dir, progress):
+        calls.append((scenario, out_dir))
+        (out_dir / "hrom.txt").write_text("ok")
+        progress(1, 1)
+
+    def sweep_hrom(scenarios, out_dir, progress):
+        return [wair.simulate(s).summary for s in scenarios]  # stands in: VLIP summaries
+
+    fake = types.ModuleType("wair.hrom_sim")
+    fake.simulate_hrom, fake.sweep_hrom = simulate_hrom, sweep_hrom
+    monkeypatch.setitem(sys.modules, "wair.hrom_sim", fake)
+    monkeypatch.setattr(wair, "hrom_sim", fake, raising=False)
+    out = tmp_path / "h"
+    assert cli.main(["simulate", "--plant", "hrom", "--slope", "30", "--out", str(out)]) == 0
+    ((scenario, tmp),) = calls
+    assert scenario.slope_deg == 30.0 and scenario.horizon == 5 and tmp != out
+    assert _leftovers(out) == ["hrom.txt"]
+    out2 = tmp_path / "hs"
+    args = ["sweep", "--plant", "hrom", "--slopes", "0,45", "--duration", "0.1", "--out", str(out2)]
+    assert cli.main(args) == 0
+    assert _leftovers(out2) == ["sweep.csv", "sweep.json", "sweep.png"]
+
+
+# ---------------------------------------------------------------------------------- sweep
+def test_sweep_parallel(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = [
+        "sweep",
+        "--slopes",
+        "0:90:45",
+        "--mu",
+        "0.4",
+        "0.6",
+        "--duration",
+        "0.3",
+        "--jobs",
+        "2",
+        "--out",
+        str(out),
+    ]
+    assert cli.main(args) == 0
+    assert _leftovers(out) == ["sweep.csv", "sweep.json", "sweep.png"]
+    lines = (out / "sweep.csv").read_text().splitlines()
+    assert len(lines) == 1 + 6 and lines[0].startswith("slope_deg,mu,thrust_max_along_N")
+    rows = [dict(zip(lines[0].split(","), line.split(","), strict=True)) for line in lines[1:]]
+    assert sorted({float(r["slope_deg"]) for r in rows}) == [0.0, 45.0, 90.0]
+    assert sorted({float(r["mu"]) for r in rows}) == [0.4, 0.6]
+    thrust = {float(r["slope_deg"]): float(r["thrust_max_along_N"]) for r in rows if r["mu"] == "0.4"}
+    assert thrust[0.0] < thrust[45.0] < thrust[90.0]  # the slope's share is carried by the thrusters
+    assert "slope" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "slopes", ["0:100:10", "-10:90:10", "10:0:10", "0:90:0", "a:b:c", "0:90", "", "95", "0,,nan"]
+)
+def test_sweep_bad_slopes(tmp_path, capsys, slopes):
+    assert cli.main(["sweep", "--slopes", slopes, "--out", str(tmp_path / "s")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    assert _leftovers(tmp_path) == []
+
+
+def test_sweep_bad_mu(tmp_path, capsys):
+    assert cli.main(["sweep", "--slopes", "0,10", "--mu", "0.5", "0", "--out", str(tmp_path / "s")]) == 2
+    assert "--mu" in capsys.readouterr().err
+
+
+def test_parse_slopes():
+    from wair.sweep import parse_slopes
+
+    assert parse_slopes("0:90:10") == [float(v) for v in range(0, 91, 10)]
+    assert parse_slopes("0:45:20") == [0.0, 20.0, 40.0]
+    assert parse_slopes("10, 40") == [10.0, 40.0]
+
+
+def test_progress_bar_on_a_terminal():
+    class Tty:
+        def __init__(self):
+            self.text = ""
+
+        def isatty(self):
+            return True
+
+        def write(self, s):
+            self.text += s
+
+        def flush(self):
+            pass
+
+    tty = Tty()
+    bar = cli.Progress("run", stream=tty)
+    for k in range(1, 11):
+        bar(k, 10)
+    assert "100%" in tty.text and tty.text.endswith("\n") and "\r" in tty.text
+    quiet = cli.Progress("run", stream=types.SimpleNamespace(isatty=lambda: False))
+    quiet(1, 2)  # writes nothing (the namespace has no write)
