@@ -36,13 +36,22 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   built once; each step passes only the new linear term (and, sparse, the initial-state
   equality), the Hessian (sparse: the dynamics) only after re-linearising, and warm-starts from
   the previous solution. The first solve after construction or after a failure is cold (a
-  warm-started solve before any solve crashes ProxSuite 0.8.0).
+  warm-started solve before any solve crashes ProxSuite 0.8.0). Tolerances: eps_abs 1e-9 on
+  the residuals and on the duality gap (abs 1e-9, rel 1e-12), which is what makes the forces
+  exact: without the gap test ProxSuite can stop on the wrong active set. Up to a horizon of
+  ``SMALL_HORIZON`` it gets a tiny proximal weight and penalties (one Newton step per warm
+  solve, measured); beyond, its defaults, which converge more reliably there.
+  ``solver_settings`` overrides any ProxSuite setting.
 - Failures: a solve whose status is not "solved", or whose u_0 is not finite or violates a
   constraint by more than ``check_tol`` (N), is counted as a failure and u_0 is replaced by a
   fallback, reported in the result: "plan" (the next input of the last successful plan, while
   it lasts, i.e. for up to horizon - 1 consecutive failures) or "hold" (the last applied
   force). Either is then projected onto the bounds and the cone (lambda_y first, so a lower
-  bound above an upper bound yields lambda_min), so the applied force is always finite.
+  bound above an upper bound yields lambda_min), so the applied force is always finite. The QP
+  is infeasible only if lambda_min > lambda_y_max; that is detected before calling ProxSuite
+  (which does not detect it and would spend its whole iteration budget): status
+  "infeasible_bounds". Non-finite data (NaN, inf) gives "not_finite" without a solve. The
+  iteration budget is ``max_iter`` outer times ``max_iter`` inner ProxSuite iterations.
 - Timing: ``solve_time_us`` is the wall time of the whole :meth:`Mpc.solve` call (QP data
   update, ProxSuite solve, checks and extraction of u_0), not ProxSuite's internal timer.
 """
@@ -60,6 +69,7 @@ from proxsuite import proxqp
 from .vlip import DISCRETISATIONS, Vlip, discretise_affine
 
 BACKENDS = ("dense", "sparse")
+SMALL_HORIZON = 10  # up to this horizon, ProxSuite gets the one-step settings (see _new_qp)
 
 # Defaults (SI units); the module docstring says why.
 LAMBDA_MIN = 5.0  # N, minimum normal force (eq. 18)
@@ -71,6 +81,7 @@ R_LAMBDA_X = 1.0  # 1/N^2
 R_LAMBDA_Y = 0.1  # 1/N^2
 RELINEARISE_DLAMBDA = 5.0  # N, drift of the applied normal force that triggers re-linearising
 RELINEARISE_DX = 0.05  # m, drift of the COM that triggers it (linearise_about="state" only)
+LAMBDA_GRID = 1.0  # N, spacing of the normal forces the "cop" model is linearised about
 LINEARISE_ABOUT = ("cop", "state")
 
 _STATUS = {
@@ -186,10 +197,12 @@ class Mpc:
         linearise_about: str = "cop",
         relinearise_dlambda: float = RELINEARISE_DLAMBDA,
         relinearise_dx: float = RELINEARISE_DX,
+        lambda_grid: float = LAMBDA_GRID,
         backend: str = "dense",
         eps_abs: float = 1e-9,
-        max_iter: int = 100,
+        max_iter: int = 50,
         check_tol: float = 1e-6,
+        solver_settings: dict | None = None,
     ) -> None:
         if not isinstance(vlip, Vlip):
             raise ValueError(f"vlip: expected a wair.Vlip, got {type(vlip).__name__}")
@@ -204,6 +217,7 @@ class Mpc:
         for name, value in {
             "dt": dt, "mu": mu, "q_position": q_position, "q_velocity": q_velocity,
             "r_lambda_x": r_lambda_x, "r_lambda_y": r_lambda_y, "eps_abs": eps_abs, "check_tol": check_tol,
+            "lambda_grid": lambda_grid,
         }.items():  # fmt: skip
             _check_real(name, value, positive=True)
         for name, value in {
@@ -214,6 +228,10 @@ class Mpc:
         _check_real("relinearise_dlambda", relinearise_dlambda, positive=False, allow_inf=True)
         # A lower bound above an upper one is accepted on purpose: the QP is then infeasible
         # and every step is a counted failure with a fallback, which is what a run reports.
+        # It is the only way this QP can be infeasible (lambda_x = 0, lambda_y = lambda_min is
+        # admissible otherwise), and ProxSuite does not detect contradicting box bounds (it
+        # runs to its iteration limit, 0.1 s a step measured), so it is detected here.
+        self.infeasible = lambda_min > lambda_y_max
         self.vlip = vlip
         self.horizon = n = int(horizon)
         self.dt = float(dt)
@@ -228,9 +246,15 @@ class Mpc:
         self.linearise_about = linearise_about
         self.relinearise_dlambda = float(relinearise_dlambda)
         self.relinearise_dx = float(relinearise_dx) if linearise_about == "state" else math.inf
+        self.lambda_grid = float(lambda_grid)
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
         self.check_tol = float(check_tol)
+        self.solver_settings = dict(solver_settings or {})  # ProxSuite settings, applied last
+        probe = proxqp.dense.QP(1, 0, 0).settings
+        for name in self.solver_settings:
+            if not hasattr(probe, name):
+                raise ValueError(f"solver_settings: ProxSuite has no setting {name!r}")
 
         nu = 2 * n
         self._q = np.tile([float(q_position), float(q_velocity)], n)
@@ -267,9 +291,7 @@ class Mpc:
         # The linear term is g = M w with w = [x_0, Z_ref (flattened), x_cop, 1], slope frame.
         self._w = np.empty(nu + 4)
         self._w[-1] = 1.0
-        if backend == "dense":
-            self._M = np.empty((nu, nu + 4))
-        else:
+        if backend == "sparse":
             # U = [inputs, states]; g = [-R U_hold, -Q Z_ref] in the COP frame, constant in w.
             e = np.zeros(nu)
             e[0::2] = 1.0
@@ -278,12 +300,13 @@ class Mpc:
             m[:nu, 2 + nu] = self._rp @ e
             m[nu:, 2 : 2 + nu] = -np.diag(self._q)
             m[nu:, 2 + nu] = self._q * e
-            self._M = m
-            self._Mb = np.zeros((2, nu + 4))  # first dynamics row: b_0 = F xi_0 + gd = Mb w
-            self._b_eq = np.zeros(nu)
-            self._A_eq = np.zeros((nu, 2 * nu))
-            for k in range(n):
-                self._A_eq[2 * k : 2 * k + 2, nu + 2 * k : nu + 2 * k + 2] = np.eye(2)
+            self._M_sparse = m
+        # Models by linearisation point; in "cop" mode the point is lambda_y alone, on a grid.
+        self._models: dict = {}
+        if linearise_about == "cop" and n <= SMALL_HORIZON and not self.infeasible:
+            top = min(self.lambda_y_max, self.lambda_min + 400 * self.lambda_grid)
+            for key in range(self._grid_key(self.lambda_min), self._grid_key(top) + 1):
+                self._model_at(0.0, key * self.lambda_grid, key)
         self._ref_shape = (n, 2)
         self.reset()
 
@@ -307,8 +330,8 @@ class Mpc:
             return zoh(a, b, c, self.dt)
         return discretise_affine(a, b, c, self.dt, "euler")
 
-    def _condense(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> None:
-        """Hessian and linear-term map of the condensed QP for x_{k+1} = F x_k + G u_k + gd."""
+    def _condense(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hessian and linear-term map (H, M) of the condensed QP of x_{k+1} = F x_k + G u_k + gd."""
         n = self.horizon
         nu = 2 * n
         # Powers of the 2x2 F by Cayley-Hamilton, F^2 = tr F F - det F I, so F^k = a_k I + b_k F
@@ -331,39 +354,67 @@ class Mpc:
         hess.flat[:: nu + 1] += self._r
         # g = H'Q (W xi_0 + V - Z_ref) - R U_hold(Z_ref) with xi_0 = x_0 - [x_cop, 0] and the
         # COP-frame Z_ref = Z_ref - x_cop [1, 0, 1, 0, ...]: g = M [x_0, Z_ref, x_cop, 1].
-        m = self._M
+        m = np.empty((nu, nu + 4))
         np.matmul(hq, pw[1:].reshape(nu, 2), out=m[:, 0:2])  # H'Q W, W = [F; F^2; ...; F^N]
         np.subtract(self._neg_rp, hq, out=m[:, 2 : 2 + nu])
         np.matmul(m[:, : 2 + nu], self._cop_shift, out=m[:, 2 + nu])
         np.matmul(hq, v, out=m[:, 3 + nu])
-        self._H = hess
+        return hess, m
 
-    def _uncondensed(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> None:
-        """Dynamics rows of the uncondensed QP: X_{k+1} - F X_k - G u_k = gd, X_1 - G u_0 = F xi_0 + gd."""
+    def _uncondensed(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Dynamics of the uncondensed QP, X_{k+1} - F X_k - G u_k = gd and X_1 - G u_0 = F xi_0 + gd:
+        (A_eq, b_eq with b_0 to be filled, Mb with b_0 = Mb w)."""
         n = self.horizon
         nu = 2 * n
-        a = self._A_eq
+        a = np.zeros((nu, 2 * nu))
         for k in range(n):
             a[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = -g
+            a[2 * k : 2 * k + 2, nu + 2 * k : nu + 2 * k + 2] = self._eye2
             if k > 0:
                 a[2 * k : 2 * k + 2, nu + 2 * k - 2 : nu + 2 * k] = -f
-        self._b_eq[2:] = np.tile(gd, n - 1)
-        mb = self._Mb
+        b_eq = np.tile(gd, n)
+        mb = np.zeros((2, nu + 4))
         mb[:, 0:2] = f
         mb[:, 2 + nu] = -f[:, 0]
         mb[:, 3 + nu] = gd
+        return a, b_eq, mb
+
+    def _grid_key(self, lambda_y: float) -> int:
+        return int(round(lambda_y / self.lambda_grid))
+
+    def _model_at(self, xi_lin: float, ly_lin: float, key=None) -> dict:
+        """The model linearised about xi = xi_lin (COP frame), lambda_y = ly_lin, and its QP data;
+        cached under ``key`` (the grid index of ly_lin in "cop" mode)."""
+        model = self._models.get(key) if key is not None else None
+        if model is None:
+            f, g, gd = self._discretise(np.array([xi_lin, 0.0]), np.array([0.0, ly_lin]))
+            model = {"fggd": (f, g, gd), "xi": xi_lin, "ly": ly_lin}
+            if self.backend == "dense":
+                model["H"], model["M"] = self._condense(f, g, gd)
+            else:
+                model["A"], model["b"], model["Mb"] = self._uncondensed(f, g, gd)
+                model["A_csc"] = sps.csc_matrix(model["A"])
+            if key is not None:
+                self._models[key] = model
+        return model
 
     def _relinearise(self, xi0: float, xdot0: float) -> None:
-        u = self._u_last
+        """Switch to the model about the current point (see the module docstring's rule)."""
+        ly = float(self._u_last[1])
         if self.linearise_about == "cop":
-            xi0 = 0.0
-        f, g, gd = self._discretise(np.array([xi0, xdot0]), u)
-        if self.backend == "dense":
-            self._condense(f, g, gd)
+            key = self._grid_key(ly)
+            model = self._model_at(0.0, key * self.lambda_grid, key)
         else:
-            self._uncondensed(f, g, gd)
-        self._model = (f, g, gd)
-        self._xi_lin, self._ly_lin = xi0, float(u[1])
+            model = self._model_at(xi0, ly)
+        self._model = model["fggd"]
+        if self.backend == "dense":
+            self._H, self._M = model["H"], model["M"]
+        else:
+            self._M = self._M_sparse
+            self._A_eq, self._Mb = model["A"], model["Mb"]
+            self._A_csc = model["A_csc"]
+            self._b_eq = model["b"].copy()
+        self._xi_lin, self._ly_lin = model["xi"], ly if self.linearise_about == "state" else model["ly"]
 
     # ------------------------------------------------------------------ solver
     def _new_qp(self):
@@ -379,22 +430,28 @@ class Mpc:
         # active set (u_0 off by 0.4 N measured at eps 1e-7); with it, one iteration mostly.
         s.check_duality_gap = True
         s.eps_duality_gap_abs = self.eps_abs
-        s.eps_duality_gap_rel = 0.0
-        # The Hessian is positive definite (R > 0): a tiny primal proximal weight and a small
-        # inequality penalty let one warm-started Newton step land on the solution.
-        s.default_rho = 1e-9
-        s.refactor_rho_threshold = 1e-10
-        s.default_mu_in = 1e-6
-        s.mu_min_in = 1e-9
+        s.eps_duality_gap_rel = 1e-12
+        if self.horizon <= SMALL_HORIZON:
+            # The Hessian is positive definite (R > 0): a tiny primal proximal weight and small
+            # penalties let one warm-started Newton step land on the solution. Measured on longer
+            # horizons, ProxSuite's defaults converge more reliably, so they are kept there.
+            s.default_rho = 1e-9
+            s.refactor_rho_threshold = 1e-10
+            s.default_mu_in = 1e-6
+            s.mu_min_in = 1e-9
+            s.default_mu_eq = 1e-6
+            s.mu_min_eq = 1e-9
         s.max_iter = self.max_iter
         s.max_iter_in = self.max_iter
+        for name, value in self.solver_settings.items():
+            setattr(s, name, value)
         s.initial_guess = proxqp.EQUALITY_CONSTRAINED_INITIAL_GUESS
         if self.backend == "dense":
             qp.init(self._H, self._g, None, None, self._cone, self._cone_l, self._cone_u, self._lb, self._ub)
         else:
             c, lo, hi = self._sparse_constraints()
             h = sps.diags(np.concatenate([self._r, self._q])).tocsc()
-            qp.init(h, self._g, sps.csc_matrix(self._A_eq), self._b_eq, sps.csc_matrix(c), lo, hi)
+            qp.init(h, self._g, self._A_csc, self._b_eq, sps.csc_matrix(c), lo, hi)
         return qp
 
     def _sparse_constraints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -421,7 +478,9 @@ class Mpc:
         w[2 + nu] = x_cop
         status, iterations, relin = "not_finite", 0, False
         plan = None
-        if math.isfinite(w @ w):  # NaN or inf anywhere in the data (ProxSuite would spin on it)
+        if self.infeasible:
+            status = "infeasible_bounds"
+        elif math.isfinite(w @ w):  # NaN or inf anywhere in the data (ProxSuite would spin on it)
             xi0 = float(w[0]) - float(w[2 + nu])
             # The point is NaN before the first solve, so "not <=" is True then.
             relin = not (
@@ -442,7 +501,7 @@ class Mpc:
                 else:
                     qp.update(g=g)
             elif relin:
-                qp.update(g=g, A=sps.csc_matrix(self._A_eq), b=self._b_eq)
+                qp.update(g=g, A=self._A_csc, b=self._b_eq)
             else:
                 qp.update(g=g, b=self._b_eq)
             if self._cold:

@@ -211,6 +211,10 @@ class Run:
     summary: dict
     qps: list | None = None
 
+    def __iter__(self):
+        """``log, summary = wair.simulate()``."""
+        return iter((self.log, self.summary))
+
     def write_log(self, path: str | Path) -> Path:
         """Write the log as CSV (header row of ``LOG_COLUMNS``, full float precision)."""
         path = Path(path)
