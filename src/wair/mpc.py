@@ -19,17 +19,38 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   contribution sum_{j<k} F^j g, so the prediction is exact at the linearisation point.
 - Linearisation rule: the QP Hessian depends on the linearisation only, so it is rebuilt (and
   passed to ProxSuite) only when the model is re-linearised. The point is the COP-frame origin,
-  xi = 0, with the current velocity and the last applied force (``linearise_about="cop"``): the
+  xi = 0, at a normal force lambda_y,lin on a grid of ``lambda_grid`` (1 N) nearest the last
+  applied one (``linearise_about="cop"``; A, B and c do not depend on xdot or lambda_x). The
   COP rule of the simulator keeps the COM swinging symmetrically about the COP, so xi = 0 is
-  the centre of every swing, the COP-frame model is unchanged by a COP step, and the only model
-  error is the bilinear remainder xi (lambda_y - lambda_y,lin) / (m y0) of eq. 12, exact zero
+  the centre of every swing, a COP step leaves the COP-frame model unchanged, and the only
+  model error is the bilinear remainder xi (lambda_y - lambda_y,lin) / (m y0) of eq. 12, zero
   while the normal force stays at the point. The model is re-linearised at the first solve and
-  whenever the applied lambda_y has drifted by more than ``relinearise_dlambda`` (N) from the
-  point; for a stride s the remainder is then at most (s/2) dlambda / (m y0), 0.16 m/s^2 with
-  the defaults. ``linearise_about="state"`` linearises about the current state instead and
-  also re-linearises when the COM has moved ``relinearise_dx`` (m) from the point (measured:
-  four times the rebuilds and slightly worse tracking). ``relinearise_dlambda=inf`` gives the
-  paper's LTI model about the first point; 0 re-linearises whenever lambda_y changes.
+  whenever the applied lambda_y has drifted by more than ``relinearise_dlambda`` (5 N) from the
+  point; for a stride s the remainder is then at most (s/2)(dlambda + grid/2)/(m y0), 0.17
+  m/s^2 with the defaults (measured: the tracking is the same as re-linearising every step).
+  As the model is a function of lambda_y,lin alone, the condensed QP of every grid point is
+  built once (at construction for horizons up to ``SMALL_HORIZON``, about 7 ms; else on first
+  use) and re-linearising costs a Hessian update in ProxSuite only. ``linearise_about="state"``
+  linearises about the current state and last force instead, without a cache, and also
+  re-linearises when the COM has moved ``relinearise_dx`` (m) from the point (measured: four
+  times the rebuilds and slightly worse tracking). ``relinearise_dlambda=inf`` is the paper's
+  LTI model about the first point.
+- Cost: Q = diag(q_position, q_velocity) on every predicted state X_1..X_N (no separate
+  terminal weight); R = diag(r_lambda_x, r_lambda_y) on every input. The input term is
+  measured from U_hold: lambda_y from 0 (as the paper: the optimizer takes the smallest normal
+  force it may, so lambda_y sits on lambda_min with a strictly positive multiplier, fixed by
+  the constraint rather than by the regulariser) and lambda_x from the tangential force that
+  holds the reference still in eq. 12 at the minimum normal force,
+  lambda_x,hold,k = lambda_min (x_ref - x_cop - dt xdot_ref / 2)_k / y0 (the reference state
+  at mid-step). A constant-velocity reference therefore costs nothing in steady state and is
+  tracked without offset. Defaults: q = (1e6 1/m^2, 3e4 1/(m/s)^2), r = (1, 0.1) 1/N^2, so 1 mm
+  of position error, 6 mm/s of velocity error and 1 N of lambda_x cost alike and lambda_y is
+  bought readily when the cone needs room (velocity settles within 0.2 s of the step). The
+  Hessian's eigenvalues then lie in [0.1, 1.6]: the QP is well conditioned and lambda_y is fixed
+  by the active bound lambda_y >= lambda_min with a multiplier of 2 r_y lambda_min = 1 N, not by
+  a tiny regulariser, so forces come out accurate to the solver tolerance (checked against
+  exact solves in the tests).
+- Bounds (defaults): lambda_min = 5 N, |lambda_x| <= 200 N, lambda_y <= 200 N.
 - Solver: ``proxsuite.proxqp.dense`` on the condensed QP (``backend="dense"``), or
   ``proxsuite.proxqp.sparse`` on the uncondensed QP with the states as variables and the
   dynamics as equalities (``backend="sparse"``, cost linear in the horizon). The QP object is
