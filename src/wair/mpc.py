@@ -300,9 +300,6 @@ class Mpc:
         # Condensing work arrays. Block (i, j) of the condensed H is F^(i-j) G for j <= i.
         i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
         self._block_index = np.where(j <= i, i - j + 1, 0)  # 0 picks the zero block
-        self._blocks = np.zeros((n + 1, 2, 2))
-        self._ab = np.empty((2, n + 1))  # F^k = a_k I + b_k F (Cayley-Hamilton)
-        self._g_aug = np.empty((2, 3))
         self._eye2 = np.eye(2)
         self._lower = np.kron(np.tril(np.ones((n, n))), np.eye(2))  # block lower-triangular ones
         self._neg_rp = -self._rp
@@ -326,8 +323,7 @@ class Mpc:
         self._models: dict = {}
         if linearise_about == "cop" and n <= SMALL_HORIZON and not self.infeasible:
             top = min(self.lambda_y_max, self.lambda_min + 400 * self.lambda_grid)
-            for key in range(self._grid_key(self.lambda_min), self._grid_key(top) + 1):
-                self._model_at(0.0, key * self.lambda_grid, key)
+            self._build_grid(range(self._grid_key(self.lambda_min), self._grid_key(top) + 1))
         self._ref_shape = (n, 2)
         self.reset()
 
@@ -352,34 +348,42 @@ class Mpc:
         return discretise_affine(a, b, c, self.dt, "euler")
 
     def _condense(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Hessian and linear-term map (H, M) of the condensed QP of x_{k+1} = F x_k + G u_k + gd."""
+        """Hessian and linear-term map (H, M) of the condensed QP of x_{k+1} = F x_k + G u_k + gd.
+
+        Works on one model or on a stack of K (leading axis: F (K, 2, 2), G (K, 2, 2), gd (K, 2)).
+        """
         n = self.horizon
         nu = 2 * n
         # Powers of the 2x2 F by Cayley-Hamilton, F^2 = tr F F - det F I, so F^k = a_k I + b_k F
-        # with a scalar recursion: O(N) floats instead of N matrix products.
-        tr, det = float(f[0, 0] + f[1, 1]), float(f[0, 0] * f[1, 1] - f[0, 1] * f[1, 0])
-        ab = self._ab
-        a, b = 1.0, 0.0
+        # with a scalar recursion: O(N) scalars instead of N matrix products.
+        tr = f[..., 0, 0] + f[..., 1, 1]
+        det = f[..., 0, 0] * f[..., 1, 1] - f[..., 0, 1] * f[..., 1, 0]
+        ab = np.empty((2, n + 1, *np.shape(tr)))
+        a, b = np.ones_like(tr), np.zeros_like(tr)
         for k in range(n + 1):
             ab[0, k], ab[1, k] = a, b
             a, b = -det * b, a + tr * b
-        pw = np.multiply.outer(ab[0], self._eye2) + np.multiply.outer(ab[1], f)  # F^0 .. F^N
-        ga = self._g_aug
-        ga[:, :2], ga[:, 2] = g, gd
-        fg = np.multiply.outer(ab[0, :n], ga) + np.multiply.outer(ab[1, :n], f @ ga)  # F^k [G, gd]
-        self._blocks[1:] = fg[:, :, :2]  # block 0 stays zero
-        hc = self._blocks[self._block_index].transpose(0, 2, 1, 3).reshape(nu, nu)
-        v = self._lower @ fg[:, :, 2].reshape(nu)  # V_k = sum_{j<k} F^j gd
-        hq = hc.T * self._q  # H' Q
+        ab = np.moveaxis(ab, 1, -1)[..., None, None]  # (2, [K,] n+1, 1, 1)
+        pw = ab[0] * self._eye2 + ab[1] * f[..., None, :, :]  # F^0 .. F^N
+        ga = np.concatenate([g, gd[..., :, None]], axis=-1)  # [G, gd]
+        fga = (f @ ga)[..., None, :, :]
+        fg = ab[0, ..., :n, :, :] * ga[..., None, :, :] + ab[1, ..., :n, :, :] * fga  # F^k [G, gd]
+        blocks = np.zeros((*fg.shape[:-3], n + 1, 2, 2))
+        blocks[..., 1:, :, :] = fg[..., :2]  # block 0 stays zero
+        lead = blocks.shape[:-3]
+        hc = np.moveaxis(blocks[..., self._block_index, :, :], -3, -2).reshape(*lead, nu, nu)
+        v = fg[..., 2].reshape(*lead, nu, 1)
+        v = (self._lower @ v)[..., 0]  # V_k = sum_{j<k} F^j gd
+        hq = np.swapaxes(hc, -1, -2) * self._q  # H' Q
         hess = hq @ hc
-        hess.flat[:: nu + 1] += self._r
+        hess += np.diag(self._r)
         # g = H'Q (W xi_0 + V - Z_ref) - R U_hold(Z_ref) with xi_0 = x_0 - [x_cop, 0] and the
         # COP-frame Z_ref = Z_ref - x_cop [1, 0, 1, 0, ...]: g = M [x_0, Z_ref, x_cop, 1].
-        m = np.empty((nu, nu + 4))
-        np.matmul(hq, pw[1:].reshape(nu, 2), out=m[:, 0:2])  # H'Q W, W = [F; F^2; ...; F^N]
-        np.subtract(self._neg_rp, hq, out=m[:, 2 : 2 + nu])
-        np.matmul(m[:, : 2 + nu], self._cop_shift, out=m[:, 2 + nu])
-        np.matmul(hq, v, out=m[:, 3 + nu])
+        m = np.empty((*lead, nu, nu + 4))
+        m[..., 0:2] = hq @ pw[..., 1:, :, :].reshape(*lead, nu, 2)  # H'Q W, W = [F; F^2; ...; F^N]
+        m[..., 2 : 2 + nu] = self._neg_rp - hq
+        m[..., 2 + nu] = m[..., : 2 + nu] @ self._cop_shift
+        m[..., 3 + nu] = (hq @ v[..., None])[..., 0]
         return hess, m
 
     def _uncondensed(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -402,6 +406,24 @@ class Mpc:
 
     def _grid_key(self, lambda_y: float) -> int:
         return int(round(lambda_y / self.lambda_grid))
+
+    def _build_grid(self, keys) -> None:
+        """Models of the "cop" linearisation at the grid points ``keys``, condensed in one batch."""
+        keys = list(keys)
+        if not keys:
+            return
+        fggd = [self._discretise(np.zeros(2), np.array([0.0, k * self.lambda_grid])) for k in keys]
+        if self.backend == "dense":
+            f, g, gd = (np.array([m[i] for m in fggd]) for i in range(3))
+            hs, ms = self._condense(f, g, gd)
+        for i, key in enumerate(keys):
+            model = {"fggd": fggd[i], "xi": 0.0, "ly": key * self.lambda_grid}
+            if self.backend == "dense":
+                model["H"], model["M"] = hs[i], ms[i]
+            else:
+                model["A"], model["b"], model["Mb"] = self._uncondensed(*fggd[i])
+                model["A_csc"] = sps.csc_matrix(model["A"])
+            self._models[key] = model
 
     def _model_at(self, xi_lin: float, ly_lin: float, key=None) -> dict:
         """The model linearised about xi = xi_lin (COP frame), lambda_y = ly_lin, and its QP data;
