@@ -1,0 +1,459 @@
+"""The MPC: one step through the wair API, six QP solvers, the closed loop, the horizon.
+
+All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 0.01 s, 10 s):
+
+1. The recorded QP sequence: the 1000 QPs of that run (``record_qp=True``), with their exact
+   solutions from quadprog (a dual active-set method, exact to rounding on these small
+   strictly convex QPs; DAQP, another exact active-set method, is held against it).
+2. One whole MPC step through the wair API: the run's 1000 ``Mpc.solve(x0, x_ref, x_cop)``
+   calls replayed through a fresh ``Mpc`` (QP data update + ProxSuite solve + checks + u_0),
+   timed by ``MpcResult.solve_time_us``; ``PASSES`` passes, the median of their medians and
+   of their 99th percentiles (the machine is shared and noisy; a single pass's p99 is its
+   tenth-largest of 1000 samples). The first call (QP construction and a cold solve) is
+   reported apart. Accuracy: the largest |u_0 - u_0,exact| over the sequence.
+3. The same recorded QPs given to ProxSuite (dense, warm-started as the Mpc does it, and cold
+   one-shot), DAQP, quadprog, OSQP (warm-started, polished), PIQP (dense, warm object) and
+   Clarabel (one-shot): only the solver call and the extraction of the solution are timed
+   (Python wrapper included: that is how wair would call them). Tolerances as tight as each
+   solver takes (1e-9 where it has one); agreement against the exact solutions.
+4. The whole 10 s closed-loop run (``wair.simulate()``, plant and MPC), wall time, median of
+   ``PASSES``; the target is 50x faster than real time.
+5. The step time against the horizon (5 to 100) for ProxSuite's dense backend (condensed QP,
+   2N variables: the dense factorisation grows with the cube of N) and its sparse backend
+   (uncondensed QP, 4N variables and 2N dynamics equalities: linear in N): 2 s runs with the
+   velocity step at 1 s. Plot: ``benchmarks/results/mpc_horizon.png``.
+
+Run with the wair environment (``make bench``). Writes ``benchmarks/results/mpc.md``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import wair
+from wair.simulate import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+
+RESULTS = ROOT / "benchmarks" / "results"
+PASSES = 9
+HORIZONS = (5, 10, 20, 50, 100)
+TARGETS = {"median_us": 20.0, "p99_us": 60.0, "iterations": 10, "force_N": 1e-6, "realtime": 50.0}
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _stats(us: np.ndarray) -> tuple[float, float, float]:
+    return float(np.median(us)), float(np.percentile(us, 99)), float(np.max(us))
+
+
+# ---------------------------------------------------------------------------------- 1. sequence
+def record():
+    run = simulate(record_qp=True)
+    return run, run.qps
+
+
+def exact_solutions(qps) -> np.ndarray:
+    import quadprog
+
+    out = []
+    for qp in qps:
+        n = len(qp.g)
+        c = np.vstack([-qp.C, np.eye(n), -np.eye(n)])
+        b = np.concatenate([-qp.u, qp.lb, -qp.ub])
+        out.append(quadprog.solve_qp(qp.H, -qp.g, c.T, b)[0])
+    return np.array(out)
+
+
+# ---------------------------------------------------------------------------------- 2. wair step
+def wair_steps(run, exact: np.ndarray, backend: str = "dense") -> dict:
+    sc = dataclasses.replace(run.scenario, backend=backend)
+    log = run.log
+    inputs = [
+        (np.array([log["x"][k], log["xdot"][k]]), sc.reference_window(k), log["x_cop"][k])
+        for k in range(len(log["t"]))
+    ]
+    vlip = wair.Vlip(sc.husky_params())
+    passes, first, err, iters, relin = [], [], 0.0, None, None
+    for _ in range(PASSES):
+        mpc = sc.mpc(vlip)
+        us = np.empty(len(inputs))
+        it = np.empty(len(inputs), dtype=int)
+        rl = np.empty(len(inputs), dtype=bool)
+        for k, (x0, xr, xc) in enumerate(inputs):
+            res = mpc.solve(x0, xr, xc)
+            us[k], it[k], rl[k] = res.solve_time_us, res.iterations, res.relinearised
+            err = max(err, float(np.abs(res.u0 - exact[k, :2]).max()))
+        first.append(us[0])
+        passes.append(us[1:])
+        iters, relin = it[1:], rl[1:]
+    p = np.array(passes)
+    med = np.median([np.median(x) for x in p])
+    p99 = np.median([np.percentile(x, 99) for x in p])
+    return {
+        "median": float(med),
+        "p99": float(p99),
+        "max": float(p.max()),
+        "mean": float(p.mean()),
+        "first": float(np.median(first)),
+        "it_mean": float(iters.mean()),
+        "it_max": int(iters.max()),
+        "err": err,
+        "relin_n": int(relin.sum()),
+        "relin_median": float(np.median(p[:, relin])) if relin.any() else float("nan"),
+        "plain_median": float(np.median(p[:, ~relin])),
+        "plain_p99": float(np.median([np.percentile(x[~relin], 99) for x in p])),
+        "multi_iter_n": int(np.sum((iters > 2) & ~relin)),
+    }
+
+
+# ---------------------------------------------------------------------------------- 3. solvers
+def _time(fn, qps, exact, passes=3):
+    """fn(k, qp) -> (x, iterations, ok); timed per call; the best pass by median."""
+    best = None
+    for _ in range(passes):
+        us, its, err, fails = [], [], 0.0, 0
+        state = {}
+        for k, qp in enumerate(qps):
+            t0 = time.perf_counter_ns()
+            x, it, ok = fn(k, qp, state)
+            us.append((time.perf_counter_ns() - t0) * 1e-3)
+            its.append(it)
+            fails += not ok
+            err = max(err, float(np.abs(np.asarray(x[:2]) - exact[k, :2]).max())) if ok else err
+        us = np.array(us[1:])  # the first call includes building the solver object
+        row = (
+            *_stats(us),
+            float(np.mean(its)) if its[0] is not None else None,
+            max(its) if its[0] is not None else None,
+            err,
+            fails,
+        )
+        if best is None or row[0] < best[0]:
+            best = row
+    return best
+
+
+def solver_proxsuite_warm(relin):
+    from proxsuite import proxqp
+
+    def fn(k, qp, st):
+        if k == 0:
+            q = proxqp.dense.QP(len(qp.g), 0, len(qp.g), True)
+            s = q.settings
+            s.eps_abs, s.eps_rel, s.check_duality_gap, s.eps_duality_gap_abs, s.eps_duality_gap_rel = (
+                1e-9,
+                0,
+                True,
+                1e-9,
+                1e-12,
+            )
+            s.default_rho, s.refactor_rho_threshold, s.default_mu_in, s.mu_min_in = 1e-9, 1e-10, 1e-6, 1e-9
+            s.max_iter = s.max_iter_in = 50
+            q.init(qp.H, qp.g, None, None, qp.C, qp.l, qp.u, qp.lb, qp.ub)
+            q.solve()
+            s.initial_guess = proxqp.WARM_START_WITH_PREVIOUS_RESULT
+            st["q"] = q
+        else:
+            q = st["q"]
+            if relin[k]:
+                q.update(H=qp.H, g=qp.g)
+            else:
+                q.update(g=qp.g)
+            q.solve()
+        r = q.results
+        return r.x[:2].copy(), r.info.iter, r.info.status == proxqp.PROXQP_SOLVED
+
+    return fn
+
+
+def solver_proxsuite_cold(k, qp, st):
+    from proxsuite import proxqp
+
+    r = proxqp.dense.solve(
+        qp.H, qp.g, None, None, qp.C, qp.l, qp.u, l_box=qp.lb, u_box=qp.ub, eps_abs=1e-9, eps_rel=0.0,
+        check_duality_gap=True, eps_duality_gap_abs=1e-9, eps_duality_gap_rel=1e-12,
+    )  # fmt: skip
+    return r.x[:2].copy(), r.info.iter, r.info.status == proxqp.PROXQP_SOLVED
+
+
+def solver_daqp(k, qp, st):
+    import daqp
+
+    if k == 0:
+        st["sense"] = np.zeros(2 * len(qp.g), dtype=np.int32)
+        st["bu"] = np.concatenate([qp.ub, qp.u])
+        st["bl"] = np.concatenate([qp.lb, np.full(len(qp.u), -1e30)])
+    x, _, flag, info = daqp.solve(
+        qp.H, qp.g, qp.C, st["bu"], st["bl"], st["sense"], primal_tol=1e-9, dual_tol=1e-12
+    )
+    return x, info["iterations"], flag == 1
+
+
+def solver_quadprog(k, qp, st):
+    import quadprog
+
+    n = len(qp.g)
+    if k == 0:
+        st["c"] = np.vstack([-qp.C, np.eye(n), -np.eye(n)]).T.copy()
+        st["b"] = np.concatenate([-qp.u, qp.lb, -qp.ub])
+    sol = quadprog.solve_qp(qp.H, -qp.g, st["c"], st["b"])
+    return sol[0], int(sol[3][0]), True
+
+
+def solver_osqp(relin):
+    import osqp
+    import scipy.sparse as sps
+
+    def fn(k, qp, st):
+        n = len(qp.g)
+        if k == 0:
+            a = sps.csc_matrix(np.vstack([qp.C, np.eye(n)]))
+            lo = np.concatenate([np.full(n, -np.inf), qp.lb])
+            hi = np.concatenate([qp.u, qp.ub])
+            p = sps.triu(sps.csc_matrix(qp.H), format="csc")
+            o = osqp.OSQP()
+            o.setup(
+                p, qp.g, a, lo, hi, eps_abs=1e-9, eps_rel=0.0, polishing=True, verbose=False, max_iter=20000
+            )
+            st["o"], st["triu"] = o, np.triu_indices(n)
+        else:
+            o = st["o"]
+            if relin[k]:
+                p = sps.triu(sps.csc_matrix(qp.H), format="csc")
+                o.update(q=qp.g, Px=p.data)
+            else:
+                o.update(q=qp.g)
+        r = o.solve()
+        return r.x, r.info.iter, r.info.status_val in (1, 2)
+
+    return fn
+
+
+def solver_piqp(relin):
+    import piqp
+
+    def fn(k, qp, st):
+        if k == 0:
+            s = piqp.DenseSolver()
+            s.settings.eps_abs, s.settings.eps_rel = 1e-10, 0.0
+            s.settings.eps_duality_gap_abs, s.settings.eps_duality_gap_rel = 1e-10, 0.0
+            s.setup(
+                np.asfortranarray(qp.H), qp.g, None, None, np.asfortranarray(qp.C), None, qp.u, qp.lb, qp.ub
+            )
+            st["s"] = s
+        else:
+            s = st["s"]
+            if relin[k]:
+                s.update(P=np.asfortranarray(qp.H), c=qp.g)
+            else:
+                s.update(c=qp.g)
+        status = s.solve()
+        return s.result.x.copy(), s.result.info.iter, status == piqp.PIQP_SOLVED
+
+    return fn
+
+
+def solver_clarabel(k, qp, st):
+    import clarabel
+    import scipy.sparse as sps
+
+    n = len(qp.g)
+    if k == 0:
+        st["a"] = sps.csc_matrix(np.vstack([qp.C, np.eye(n), -np.eye(n)]))
+        st["b"] = np.concatenate([qp.u, qp.ub, -qp.lb])
+        st["cones"] = [clarabel.NonnegativeConeT(3 * n)]
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        s.tol_gap_abs = s.tol_gap_rel = s.tol_feas = 1e-10
+        st["s"] = s
+    solver = clarabel.DefaultSolver(
+        sps.triu(sps.csc_matrix(qp.H), format="csc"), qp.g, st["a"], st["b"], st["cones"], st["s"]
+    )
+    sol = solver.solve()
+    return np.array(sol.x), sol.iterations, str(sol.status) == "Solved"
+
+
+# ---------------------------------------------------------------------------------- 5. horizon
+def horizon_scaling() -> list[dict]:
+    rows = []
+    for backend in ("dense", "sparse"):
+        for n in HORIZONS:
+            meds, p99s, its, itmax, fails = [], [], [], 0, 0
+            for _ in range(3):
+                s = simulate(horizon=n, backend=backend, duration=2.0, t_step=1.0).summary
+                meds.append(s["solve_time_us"]["median"])
+                p99s.append(s["solve_time_us"]["p99"])
+                its.append(s["iterations"]["mean"])
+                itmax = max(itmax, s["iterations"]["max"])
+                fails += s["qp_failures"]
+            rows.append(
+                {"backend": backend, "horizon": n, "median": float(np.median(meds)),
+                 "p99": float(np.median(p99s)), "it_mean": float(np.mean(its)), "it_max": itmax,
+                 "fails": fails}
+            )  # fmt: skip
+    return rows
+
+
+def horizon_plot(rows: list[dict], path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7.5, 5.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for backend, color in (("dense", "tab:blue"), ("sparse", "tab:orange")):
+        rs = [r for r in rows if r["backend"] == backend]
+        n = np.array([r["horizon"] for r in rs])
+        label = (
+            "dense (condensed, 2N variables)" if backend == "dense" else "sparse (uncondensed, 4N variables)"
+        )
+        ax.loglog(n, [r["median"] for r in rs], "o-", color=color, label=f"{label}: median")
+        ax.loglog(n, [r["p99"] for r in rs], "s--", color=color, ms=4, alpha=0.7, label=f"{label}: p99")
+    n = np.array(HORIZONS, dtype=float)
+    dense_med = [r["median"] for r in rows if r["backend"] == "dense"]
+    top = n[n >= 20]
+    ax.loglog(
+        top, dense_med[-1] * (top / n[-1]) ** 3, ":", color="0.4", label="~ N^3 (through dense at N = 100)"
+    )
+    ax.loglog(n, dense_med[0] * (n / n[0]), "-.", color="0.6", label="~ N (through dense at N = 5)")
+    ax.set_ylim(bottom=5)
+    ax.axhline(10_000, color="tab:red", lw=0.8, ls=":", label="10 ms = the MPC period")
+    ax.set_xlabel("horizon N (steps of 0.01 s)")
+    ax.set_ylabel("whole MPC step through wair (us)")
+    ax.set_title("MPC step time against the horizon, ProxSuite dense and sparse")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+
+
+# ---------------------------------------------------------------------------------- main
+def main() -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    lines = [
+        "# MPC benchmark (`benchmarks/bench_mpc.py`)",
+        "",
+        f"Machine: {_cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"NumPy {np.__version__}, ProxSuite {__import__('proxsuite').__version__}. "
+        f"Times in microseconds; medians over {PASSES} passes where stated.",
+        "",
+    ]
+    print("recording the paper's QP sequence ...", flush=True)
+    run, qps = record()
+    exact = exact_solutions(qps)
+    relin = run.log["relinearised"].astype(bool)
+
+    print("wair MPC steps ...", flush=True)
+    w = wair_steps(run, exact)
+    ws = wair_steps(run, exact, backend="sparse")
+
+    def ok(value, target):
+        return "yes" if value <= target else "NO"
+
+    lines += [
+        "## One whole MPC step through the wair API (update + ProxSuite solve + u_0), horizon 5",
+        "",
+        "| backend | median | p99 | max | mean | iterations mean / max | max abs(u_0 - exact), N | 1st |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, r in (("dense (default)", w), ("sparse", ws)):
+        lines.append(
+            f"| {name} | {r['median']:.1f} | {r['p99']:.1f} | {r['max']:.0f} | {r['mean']:.1f} | "
+            f"{r['it_mean']:.2f} / {r['it_max']} | {r['err']:.1e} | {r['first']:.0f} |"
+        )
+    t = TARGETS
+    lines += [
+        "",
+        f"Targets (dense): median <= {t['median_us']:g} us: {ok(w['median'], t['median_us'])}; "
+        f"p99 <= {t['p99_us']:g} us: {ok(w['p99'], t['p99_us'])}; "
+        f"iterations <= {t['iterations']}: {ok(w['it_max'], t['iterations'])}; "
+        f"forces within {t['force_N']:g} N: {ok(w['err'], t['force_N'])}.",
+        "",
+        f"The tail (dense): {w['relin_n']} of 999 steps re-linearise the model and pass a new Hessian "
+        f"(median {w['relin_median']:.0f} us); the other steps have median {w['plain_median']:.1f} us "
+        f"and p99 {w['plain_p99']:.1f} us; {w['multi_iter_n']} of them need more than 2 iterations "
+        "(around the velocity step and the COP steps).",
+        "",
+    ]
+
+    print("solvers on the recorded sequence ...", flush=True)
+    solvers = [
+        ("ProxSuite dense, warm (as wair)", solver_proxsuite_warm(relin)),
+        ("ProxSuite dense, cold one-shot", solver_proxsuite_cold),
+        ("DAQP (Python)", solver_daqp),
+        ("quadprog", solver_quadprog),
+        ("OSQP, warm, polished", solver_osqp(relin)),
+        ("PIQP dense, warm object", solver_piqp(relin)),
+        ("Clarabel, one-shot", solver_clarabel),
+    ]
+    lines += [
+        "## Solvers on the same 1000 recorded QPs (solver call only, from Python)",
+        "",
+        "| solver | median | p99 | max | iterations mean / max | max abs(u_0 - exact) (N) | failures |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, fn in solvers:
+        try:
+            med, p99, mx, itm, itx, err, fails = _time(fn, qps, exact)
+        except Exception as e:  # a solver missing or failing must not stop the benchmark
+            lines.append(f"| {name} | - | - | - | - | - | error: {type(e).__name__}: {e} |")
+            continue
+        its = "-" if itm is None else f"{itm:.2f} / {itx}"
+        lines.append(f"| {name} | {med:.1f} | {p99:.1f} | {mx:.0f} | {its} | {err:.1e} | {fails} |")
+    import daqp
+
+    x_daqp = []
+    for qp in qps:
+        bl = np.concatenate([qp.lb, np.full(len(qp.u), -1e30)])
+        x_daqp.append(daqp.solve(qp.H, qp.g, qp.C, np.concatenate([qp.ub, qp.u]), bl)[0])
+    agree = np.abs(np.array(x_daqp) - exact).max()
+    lines += ["", f"Exact references: quadprog and DAQP agree to {agree:.1e} N on the whole plans.", ""]
+
+    print("closed loop ...", flush=True)
+    walls = [simulate().summary["wall_time_s"] for _ in range(PASSES)]
+    wall = float(np.median(walls))
+    lines += [
+        "## The whole 10 s closed-loop run (`wair.simulate()`: 10000 RK4 steps of the plant, 1000 MPC steps)",
+        "",
+        f"Wall time {1e3 * wall:.1f} ms (median of {PASSES}; min {1e3 * min(walls):.1f} ms): "
+        f"{10.0 / wall:.0f}x faster than real time (target {t['realtime']:g}x: "
+        f"{ok(t['realtime'], 10.0 / wall)}).",
+        "",
+    ]
+
+    print("horizon scaling ...", flush=True)
+    rows = horizon_scaling()
+    lines += [
+        "## Step time against the horizon (2 s runs, velocity step at 1 s; median of 3 runs)",
+        "",
+        "| backend | horizon | median | p99 | iterations mean / max | QP failures |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['backend']} | {r['horizon']} | {r['median']:.0f} | {r['p99']:.0f} | "
+            f"{r['it_mean']:.1f} / {r['it_max']} | {r['fails']} |"
+        )
+    horizon_plot(rows, RESULTS / "mpc_horizon.png")
+    lines += ["", "Plot: `benchmarks/results/mpc_horizon.png`.", ""]
+    text = "\n".join(lines)
+    (RESULTS / "mpc.md").write_text(text, encoding="utf-8")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
