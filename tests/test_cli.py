@@ -67,7 +67,9 @@ def test_simulate_writes_everything(sim_out, capsys):
             assert im.size[0] > 300 and im.size[1] > 200
             if name.endswith(".gif"):
                 assert im.n_frames >= 20
-    assert oct((out).stat().st_mode & 0o777) != oct(0o700)  # not mkdtemp's private mode
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o777 & ~umask  # a normal folder, not mkdtemp's 0700
 
 
 def test_cli_log_is_the_python_log(sim_out):

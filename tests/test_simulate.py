@@ -227,6 +227,11 @@ def test_simulate_name_is_callable_and_a_module():
     assert module(duration=0.05).summary["steps"] == 5
 
 
+def test_run_unpacks_to_log_and_summary():
+    log, summary = wair.simulate(duration=0.05)
+    assert summary["steps"] == 5 and len(log["t"]) == 5
+
+
 def test_import_wair_is_light():
     code = (
         "import sys, wair; assert 'matplotlib' not in sys.modules and 'proxsuite' not in sys.modules;"
