@@ -407,32 +407,69 @@ class Allocation:
 
 
 class ThrustAllocator:
-    """Thruster forces f_t (4 x 3, world) with ``B_t(q) f_t = u_e``: a QP on ProxSuite.
+    """Thruster forces f_t (4 x 3, world) with ``B_t(q) f_t = u_e`` within the thrust limit.
 
     ``B_t`` is the generated thruster map (6 x 12, ``Hrom.thruster_map``), ``u_e`` the desired
     generalised force. Each thruster is modelled as a force vector of free direction (Husky
     points its fans by posture manipulation, which this model does not resolve) and magnitude
-    ``|f_i| <= f_max``. That 2-norm ball is replaced in the QP by an outer polytope: the box
-    ``|f_i,k| <= f_max`` and two supporting planes ``n . f_i <= f_max`` per thruster, one at the
-    direction of the previous step's force and one at the direction of the latest iterate; when
-    an iterate leaves the ball, its direction becomes a new plane and the QP is solved again
-    (at most ``max_passes`` times). This converges to the exact ball constraint along the
-    directions the forces take; whatever is still outside after the last pass is scaled back
-    onto the ball, so the returned forces never exceed the limit.
+    ``|f_i| <= f_max``.
 
-    Cost ``|f|^2 / 2 + rho . (s+ + s-)`` with elastic slacks of the six equalities: the
-    minimum-norm allocation (thrust shared evenly) when realisable, exact to the solver
-    tolerance; otherwise the closest realisable force, with the moment rows weighted 100x
-    (per N m against per N): attitude is kept before the translational force.
+    1. The minimum-norm allocation ``f = B' (B B')^-1 u`` (thrust shared as evenly as the
+       wrench allows) in closed form. If every |f_i| <= f_max it is the answer: exact, and
+       the optimum of the QP below.
+    2. Otherwise, ``method="priority"`` (default): a strict priority, in closed form. The
+       wrench is split into three parts: the moment, the force across ``normal`` (the slope
+       normal: along the slope and lateral) and the force along ``normal``. They are added
+       in that order, each by the spare-capacity-weighted minimum-norm allocation
+       ``W B' (B W B')^-1`` (W: each thruster's f_max^2 - |f_i|^2, so thrusters at their limit
+       take almost nothing) scaled by the largest s in [0, 1] that keeps every
+       |f_i| <= f_max (a quadratic per thruster); what is left of the part is re-weighted and
+       added again, ``max_fill`` times at most, and the first part that does not fit whole is
+       the last one added. Each addition realises its share of the wrench exactly. So the attitude is kept
+       first, then the COM's motion in the slope's plane (what the VLIP tracks), and what
+       gives way is the thrust across the slope, which the COM-height PD, the legs' length
+       and the ground's normal force absorb: at the thrust limit the COM drops by
+       (shortfall / (m w^2)), about 1 mm per N with the default ``com_frequency``. Tens of
+       microseconds.
+       ``method="qp"``: a QP on ProxSuite in f and elastic slacks
+       s+, s- >= 0 of the six equalities ``B f + s+ - s- = u``, cost
+       ``|f|^2 / 2 + rho . (s+ + s-)``: an exact (L1) penalty, so the wrench is realised
+       exactly whenever some allocation within the limits realises it (not only the
+       minimum-norm one), and otherwise the closest one is returned, the moment rows weighted
+       100x (per N m against per N): the attitude is kept before the translation. The 2-norm
+       ball of each thruster is replaced by an outer polytope: the box ``|f_i,k| <= f_max``
+       (ProxSuite's box constraints) and two supporting planes ``n . f_i <= f_max``, at the
+       direction of the previous step's force and at the direction of the minimum-norm force.
+       When an iterate leaves a ball its direction replaces the second plane and the QP is
+       solved again (``max_passes`` solves in all); what is still outside after the last pass
+       is scaled back onto the ball, so the returned forces never exceed the limit (at the
+       cost of a small residual). It finds the allocations beyond the minimum-norm one, but
+       takes 0.1-1 ms per saturated step.
+    The result is marked saturated when the residual exceeds ``tol`` (N, or N m x 10: at a
+    0.1 m lever).
     """
 
-    def __init__(self, f_max: float, max_passes: int = 4) -> None:
+    def __init__(
+        self,
+        f_max: float,
+        method: str = "qp",
+        normal: np.ndarray | None = None,
+        max_passes: int = 1,
+        max_fill: int = 4,
+        tol: float = 1e-3,
+    ) -> None:
         if not (np.isfinite(f_max) and f_max > 0):
             raise ValueError(f"f_max: expected a positive thrust limit in N, got {f_max!r}")
+        if method not in ("priority", "qp"):
+            raise ValueError(f"method: expected 'priority' or 'qp', got {method!r}")
+        self.method = method
+        n = np.array([0.0, 0.0, 1.0]) if normal is None else np.asarray(normal, dtype=float)
+        self.normal = n / np.linalg.norm(n)
         self.f_max = float(f_max)
         self.max_passes = int(max_passes)
+        self.max_fill = int(max_fill)
+        self.tol = float(tol)
         n = 24
-        n_in = 8 + 12 + 12
         self._h = np.zeros((n, n))
         self._h[:12, :12] = np.eye(12)
         self._h[12:, 12:] = 1e-8 * np.eye(12)
@@ -441,24 +478,23 @@ class ThrustAllocator:
         self._a = np.zeros((6, n))
         self._a[:, 12:18] = np.eye(6)
         self._a[:, 18:24] = -np.eye(6)
-        self._c = np.zeros((n_in, n))
-        self._c[8:20, :12] = np.eye(12)
-        self._c[20:, 12:] = np.eye(12)
-        self._l = np.concatenate([np.full(8, -1e20), np.full(12, -self.f_max), np.zeros(12)])
-        self._u = np.concatenate([np.full(8, self.f_max), np.full(12, self.f_max), np.full(12, 1e20)])
+        self._c = np.zeros((8, n))
+        self._l, self._u = np.full(8, -1e20), np.full(8, self.f_max)
+        self._lb = np.concatenate([np.full(12, -self.f_max), np.zeros(12)])
+        self._ub = np.concatenate([np.full(12, self.f_max), np.full(12, 1e20)])
         self._planes = np.tile(np.array([0.0, 0.0, 1.0]), (4, 1))
-        self._qp, self._proxqp = _proxqp(n, 6, n_in)
-        self._initialised = False
+        self._qp = None
+        self._warm = False
 
     def reset(self, direction: np.ndarray | None = None) -> None:
-        """Forget the previous step: planes along ``direction`` (3, world; default +z)."""
+        """Forget the previous step: its force directions become ``direction`` (3, world; +z)."""
         d = np.array([0.0, 0.0, 1.0]) if direction is None else np.asarray(direction, dtype=float)
         n = np.linalg.norm(d)
         self._planes = np.tile(d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0]), (4, 1))
 
     def _set_planes(self, first: np.ndarray, second: np.ndarray) -> None:
         c = self._c
-        c[:8, :12] = 0.0
+        c[:] = 0.0
         for i in range(4):
             c[2 * i, 3 * i : 3 * i + 3] = first[i]
             c[2 * i + 1, 3 * i : 3 * i + 3] = second[i]
@@ -466,67 +502,38 @@ class ThrustAllocator:
     def solve(self, thruster_map: np.ndarray, u_des: np.ndarray, fast_path: bool = True) -> Allocation:
         """Thruster forces (4, 3, N, world) for the generalised force ``u_des`` (6, N and N m).
 
-        ``fast_path``: first try the minimum-norm solution ``B' (B B')^-1 u`` in closed form;
-        when every thruster is within the limit it is the QP's optimum (the cost's unconstrained
-        minimiser on the equality, inside every constraint) and no QP is solved.
+        ``fast_path=False`` skips step 1 (for tests: step 2 alone).
         """
         t0 = time.perf_counter_ns()
         b_t = np.asarray(thruster_map, dtype=float)
         u_des = np.asarray(u_des, dtype=float)
         if b_t.shape != (6, 12) or u_des.shape != (6,):
             raise ValueError(f"thruster_map (6, 12) and u_des (6,) expected, got {b_t.shape}, {u_des.shape}")
-        if not (np.all(np.isfinite(b_t)) and np.all(np.isfinite(u_des))):
+        if not (np.isfinite(b_t).all() and np.isfinite(u_des).all()):
             raise ValueError("thruster_map and u_des: expected finite numbers")
         f_max = self.f_max
-        need = (b_t.T @ np.linalg.solve(b_t @ b_t.T, u_des)).reshape(4, 3)
+        pinv = b_t.T @ np.linalg.inv(b_t @ b_t.T)
+        need = (pinv @ u_des).reshape(4, 3)
         need_norms = np.sqrt((need * need).sum(axis=1))
         needed = float(need_norms.max())
+        iterations = 0
         if fast_path and needed <= f_max:
-            big = need_norms > 1e-6 * f_max
-            self._planes[big] = need[big] / need_norms[big, None]
-            return Allocation(
-                forces=need,
-                residual=u_des - b_t @ need.ravel(),
-                norms=need_norms,
-                saturated=False,
-                status="min_norm",
-                iterations=0,
-                solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
-                needed=needed,
-            )
-        self._a[:, :12] = b_t
-        first = self._planes.copy()
-        second = first.copy()
-        qp = self._qp
-        iterations, status = 0, "PROXQP_NOT_RUN"
-        forces = np.zeros((4, 3))
-        for _ in range(self.max_passes):
-            self._set_planes(first, second)
-            if self._initialised:
-                qp.update(A=self._a, b=u_des, C=self._c, update_preconditioner=False)
-            else:
-                qp.init(self._h, self._g, self._a, u_des, self._c, self._l, self._u)
-                self._initialised = True
-            _solve(qp, self._proxqp)
-            info = qp.results.info
-            iterations += int(info.iter)
-            status = _status_name(info.status)
-            forces = qp.results.x[:12].reshape(4, 3).copy()
-            norms = np.sqrt((forces * forces).sum(axis=1))
-            outside = norms > f_max * (1.0 + 1e-6)
-            if not np.any(outside):
-                break
-            second[outside] = forces[outside] / norms[outside, None]
+            forces, status = need, "min_norm"
+        elif self.method == "priority":
+            forces, status, iterations = self._priority(b_t, u_des)
+        else:
+            forces, status, iterations = self._qp_solve(b_t, u_des, need, need_norms)
         norms = np.sqrt((forces * forces).sum(axis=1))
         over = norms > f_max
-        if np.any(over):
+        if over.any():
+            forces = forces.copy()
             forces[over] *= (f_max / norms[over])[:, None]
             norms = np.minimum(norms, f_max)
         big = norms > 1e-6 * f_max
         self._planes[big] = forces[big] / norms[big, None]
         residual = u_des - b_t @ forces.ravel()
         scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # N m -> N at a 0.1 m lever
-        saturated = bool(np.max(np.abs(residual * scale)) > 1e-6 * max(1.0, f_max))
+        saturated = bool(np.abs(residual * scale).max() > self.tol)
         return Allocation(
             forces=forces,
             residual=residual,
@@ -537,6 +544,95 @@ class ThrustAllocator:
             solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
             needed=needed,
         )
+
+    def _priority(self, b_t: np.ndarray, u_des: np.ndarray) -> tuple[np.ndarray, str, int]:
+        """Moment, then the force across ``normal``, then along it (see the class docstring)."""
+        f_max2 = self.f_max * self.f_max
+        n = self.normal
+        f_world = u_des[:3]
+        f_n = float(f_world @ n) * n
+        z3 = np.zeros(3)
+        parts = (
+            ("moment", np.concatenate([z3, u_des[3:]])),
+            ("normal", np.concatenate([f_n, z3])),
+            ("tangential", np.concatenate([f_world - f_n, z3])),
+        )
+        f = np.zeros((4, 3))
+        passes = 0
+        for name, part in parts:
+            left = 1.0  # fraction of this part still to allocate
+            for _ in range(self.max_fill):
+                passes += 1
+                ff = (f * f).sum(axis=1)
+                w = np.repeat(np.maximum(f_max2 - ff, 0.0) / f_max2 + 1e-3, 3)  # spare capacity
+                bw = b_t * w
+                d = (bw.T @ np.linalg.solve(bw @ b_t.T, left * part)).reshape(4, 3)
+                aa, ab, bb = ff, (f * d).sum(axis=1), (d * d).sum(axis=1)
+                s = 1.0
+                for i in range(4):  # largest s with |f_i + s d_i|^2 <= f_max^2
+                    if bb[i] > 0.0:
+                        disc = ab[i] ** 2 - bb[i] * (aa[i] - f_max2)
+                        s = min(s, max(0.0, (-ab[i] + math.sqrt(max(0.0, disc))) / bb[i]))
+                f = f + s * d
+                left *= 1.0 - s
+                if left < 1e-9:
+                    break
+            if left >= 1e-9:
+                return f, "priority_" + name, passes
+        return f, "priority", passes
+
+    def _qp_solve(self, b_t, u_des, need, need_norms) -> tuple[np.ndarray, str, int]:
+        from proxsuite import proxqp
+
+        self._a[:, :12] = b_t
+        first = self._planes.copy()
+        big = need_norms > 1e-9
+        second = first.copy()
+        second[big] = need[big] / need_norms[big, None]
+        iterations, status = 0, "PROXQP_NOT_RUN"
+        forces = need
+        for k in range(self.max_passes):
+            self._set_planes(first, second)
+            if self._qp is None:
+                self._qp = proxqp.dense.QP(24, 6, 8, True)
+                st = self._qp.settings
+                st.eps_abs, st.eps_rel = 1e-9, 0.0
+                st.eps_primal_inf = st.eps_dual_inf = 1e-12  # feasible by construction
+                st.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+                self._qp.init(self._h, self._g, self._a, u_des, self._c, self._l, self._u, self._lb, self._ub)
+            elif k == 0:
+                self._qp.update(A=self._a, b=u_des, C=self._c, update_preconditioner=False)
+            else:
+                self._qp.update(C=self._c, update_preconditioner=False)
+            # Warm-started from the previous step's solution it usually takes a few
+            # iterations; when the problem jumped (a gait step) that start can stall, so a
+            # short warm attempt is followed, if needed, by a cold solve.
+            # (A warm start before any solve crashes ProxSuite 0.8.0: the first one is cold.)
+            st = self._qp.settings
+            warm = self._warm
+            st.initial_guess = (
+                proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                if warm
+                else (proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS)
+            )
+            st.max_iter = 40 if warm else 300
+            self._qp.solve()
+            self._warm = True
+            if warm and self._qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+                iterations += int(self._qp.results.info.iter)
+                st.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
+                st.max_iter = 300
+                self._qp.solve()
+            info = self._qp.results.info
+            iterations += int(info.iter)
+            status = _status_name(info.status)
+            forces = self._qp.results.x[:12].reshape(4, 3).copy()
+            norms = np.sqrt((forces * forces).sum(axis=1))
+            outside = norms > self.f_max * (1.0 + 1e-6)
+            if not outside.any():
+                break
+            second[outside] = forces[outside] / norms[outside, None]
+        return forces, status, iterations
 
 
 def min_norm_allocation(thruster_map: np.ndarray, u_des: np.ndarray) -> np.ndarray:
@@ -564,11 +660,20 @@ class AttitudeLaw:
     kp: float = 625.0  # 1/s^2
     kd: float = 50.0  # 1/s
 
-    def torque(self, r_wb: np.ndarray, r_target: np.ndarray, omega: np.ndarray, inertia_b: np.ndarray):
-        """(torque (3, N m, world), error (3, rad, world rotation vector))."""
+    def torque(
+        self,
+        r_wb: np.ndarray,
+        r_target: np.ndarray,
+        omega: np.ndarray,
+        inertia_b: np.ndarray,
+        omega_ref: np.ndarray | None = None,
+    ):
+        """(torque (3, N m, world), error (3, rad, world rotation vector)); ``omega_ref``
+        (rad/s, world) is the target's angular velocity (default 0)."""
         e = rotation_log(r_wb @ r_target.T)
         inertia_w = r_wb @ inertia_b @ r_wb.T
-        tau = inertia_w @ (-self.kp * e - self.kd * omega) + _cross(omega, inertia_w @ omega)
+        rate = omega if omega_ref is None else omega - omega_ref
+        tau = inertia_w @ (-self.kp * e - self.kd * rate) + _cross(omega, inertia_w @ omega)
         return tau, e
 
 
@@ -599,6 +704,78 @@ def posture_pitch(centroid: np.ndarray, force_s: np.ndarray, moment_y: float, ne
     return min(roots, key=lambda x: abs(x - near))
 
 
+def footholds(hips: np.ndarray, y0: float, pitch: float, stride: float, x_cop: float, pair) -> np.ndarray:
+    """Footholds (2, 3, m, slope frame) of a stance ``pair`` (two leg indices) around ``x_cop``.
+
+    ``hips`` (4, 3): hip offsets l_h (body frame, m); the body at COM height ``y0`` over the
+    slope, pitched by ``pitch`` (rad) about S-y from the slope-aligned pose. Each foot starts
+    under its hip along the slope normal, the pair's midpoint at ``x_cop``; then the front foot
+    moves by ``delta`` and the hind one by ``-delta`` (the midpoint stays),
+    ``delta = (stride / 2) (H_f - H_h) / (H_f + H_h)`` with H the hips' heights over the
+    slope: the COM swings +-stride/2 about the COP, and this gives the lower (pitched-down)
+    hip the shorter swing, so that both legs sweep the same angle.
+    """
+    c, s = math.cos(pitch), math.sin(pitch)
+    h = hips[list(pair)]
+    hx = h[:, 0] * c + h[:, 2] * s  # (Ry(pitch) l_h)_x
+    hz = -h[:, 0] * s + h[:, 2] * c
+    heights = y0 + hz
+    front, hind = (0, 1) if hx[0] >= hx[1] else (1, 0)
+    delta = 0.5 * stride * (heights[front] - heights[hind]) / (heights[front] + heights[hind])
+    x = x_cop + hx - hx.mean()
+    x[front] += delta
+    x[hind] -= delta
+    return np.column_stack([x, h[:, 1], np.zeros(2)])
+
+
+def stance_extremes(params, pitch: float, stride: float) -> tuple[float, float, float]:
+    """(largest |hip angle| (rad), shortest and longest leg (m)) of the stance legs over a step
+    with the body in ``pitch`` (rad) and the COM swinging +-stride/2 about the COP
+    (``footholds``, the PAIRS of ``wair.hrom_sim``)."""
+    hips, y0 = params.hip_offsets, params.vlip_height
+    r_sb = rot_y(pitch)  # body to slope frame
+    worst_a, l_min, l_max = 0.0, math.inf, 0.0
+    for pair in ((0, 3), (2, 1)):
+        feet = footholds(hips, y0, pitch, stride, 0.0, pair)
+        for offset in (-0.5 * stride, 0.0, 0.5 * stride):
+            com = np.array([offset, 0.0, y0])
+            d = (feet - com) @ r_sb - hips[list(pair)]  # body frame, foot - hip
+            q = leg_ik(d)
+            worst_a = max(worst_a, float(np.abs(q[:, :2]).max()))
+            l_min, l_max = min(l_min, float(q[:, 2].min())), max(l_max, float(q[:, 2].max()))
+    return worst_a, l_min, l_max
+
+
+def posture_limits(
+    params, stride: float, angle_margin: float = math.radians(5.0), length_margin: float = 0.01
+):
+    """(lowest, highest) posture pitch (rad) that keeps the stance legs of a step inside the
+    hip-angle and leg-length limits with the margins (``stance_extremes``), by bisection.
+    (0, 0) if even the slope-aligned pose does not fit."""
+
+    def fits(pitch: float) -> bool:
+        a, lo, hi = stance_extremes(params, pitch, stride)
+        return (
+            a <= params.hip_angle_max - angle_margin
+            and lo >= params.leg_length_min + length_margin
+            and hi <= params.leg_length_max - length_margin
+        )
+
+    if not fits(0.0):
+        return 0.0, 0.0
+    out = []
+    for sign in (-1.0, 1.0):
+        lo, hi = 0.0, params.hip_angle_max
+        if fits(sign * hi):
+            out.append(sign * hi)
+            continue
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if fits(sign * mid) else (lo, mid)
+        out.append(sign * lo)
+    return out[0], out[1]
+
+
 # ----------------------------------------------------------------------------- the controller
 
 
@@ -607,13 +784,21 @@ class HromSettings:
     """Settings of the HROM controller and of the checks of a run. SI units, rad.
 
     ``posture``: the attitude target. "thrust" (default): the slope-aligned pose pitched about
-    S-y by ``posture_pitch`` so that evenly shared thrust also cancels the feet's moment about
-    the COM (thrust vectoring by posture, low-pass filtered with ``posture_time_constant`` and
-    limited to +-``posture_pitch_max``); "slope": the slope-aligned pose itself.
+    S-y by the pitch (``posture_pitch``) at which evenly shared thrust also cancels the feet's
+    moment about the point over the COP (the mid-step COM): thrust vectoring by posture. The
+    gait-periodic rest of the feet's moment, (x_cop - x_com) lambda_y, is left to differential
+    thrust: a posture that followed it would have to jump at every touchdown. The pitch is
+    low-pass filtered (``posture_time_constant``) and bounded by the legs: the legs' mean
+    direction over a step is the slope normal (the COM swings symmetrically about the COP),
+    so a leg's hip angle is about -pitch plus its swing, and the default bounds are those of
+    ``posture_limits`` (every stance leg 5 deg and 1 cm inside its limits over a step);
+    ``posture_pitch_max`` (rad), if set, replaces them by +-that. "slope": the slope-aligned
+    pose itself.
     """
 
     posture: str = "thrust"
-    posture_pitch_max: float = math.radians(45.0)
+    allocation: str = "qp"  # ThrustAllocator method when the thrust saturates: "priority" or "qp"
+    posture_pitch_max: float | None = None  # rad; None: from the leg limits (posture_limits)
     posture_time_constant: float = 0.2  # s
     attitude_frequency: float = 25.0  # rad/s, natural frequency of the attitude PD
     attitude_damping: float = 1.0
@@ -631,6 +816,8 @@ class HromSettings:
     def __post_init__(self) -> None:
         if self.posture not in ("thrust", "slope"):
             raise ValueError(f"posture: expected 'thrust' or 'slope', got {self.posture!r}")
+        if self.allocation not in ("priority", "qp"):
+            raise ValueError(f"allocation: expected 'priority' or 'qp', got {self.allocation!r}")
         for name in ("posture_time_constant", "attitude_frequency", "attitude_damping", "com_frequency"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
@@ -682,7 +869,15 @@ class HromController:
     ``HromPlant``): the wrench and thruster maps take the plant's coordinates ``q``.
     """
 
-    def __init__(self, model, params, slope: float, mu: float, settings: HromSettings | None = None) -> None:
+    def __init__(
+        self,
+        model,
+        params,
+        slope: float,
+        mu: float,
+        settings: HromSettings | None = None,
+        stride: float = 0.2,
+    ) -> None:
         self.model = model
         self.params = params
         self.slope = float(slope)
@@ -690,13 +885,17 @@ class HromController:
         self.r_ws = slope_rotation(self.slope)
         self.g_s = self.r_ws.T @ np.array([0.0, 0.0, -params.gravity])
         self.distribution = ForceDistribution(mu, 2, s.foot_force_min)
-        self.allocator = ThrustAllocator(params.thruster_max_thrust)
+        self.allocator = ThrustAllocator(params.thruster_max_thrust, s.allocation, self.r_ws[:, 2])
         self.allocator.reset(self.r_ws @ (-self.g_s))
         w = s.attitude_frequency
         self.attitude = AttitudeLaw(kp=w * w, kd=2.0 * s.attitude_damping * w)
         self._kp, self._kd = s.com_frequency**2, 2.0 * s.com_damping * s.com_frequency
         self.centroid = np.asarray(params.thruster_offsets, dtype=float).mean(axis=0)
         self.pitch = 0.0  # filtered posture pitch, rad
+        if s.posture_pitch_max is None:
+            self.pitch_min, self.pitch_max = posture_limits(params, stride)
+        else:
+            self.pitch_min, self.pitch_max = -float(s.posture_pitch_max), float(s.posture_pitch_max)
 
     def forces(self, p_b, pdot, u0, x_cop: float, xddot: float, feet_s: np.ndarray):
         """(distribution, foot forces world (n, 3), thrust force S (3), feet's moment world (3),
@@ -709,24 +908,36 @@ class HromController:
         kp, kd = self._kp, self._kd
         a_s = np.array([xddot, -kp * s_pos[1] - kd * s_vel[1], -kp * (s_pos[2] - y0) - kd * s_vel[2]])
         f_s = m * a_s - m * self.g_s - d.forces.sum(axis=0)
-        tau_feet = _moment(feet_s @ r_ws.T - p_b, lam_w)
+        feet_w = feet_s @ r_ws.T
+        tau_feet = _moment(feet_w - p_b, lam_w)
         if self.settings.posture == "thrust":
-            raw = posture_pitch(self.centroid, f_s, -float(tau_feet[1]), self.pitch)
-            limit = self.settings.posture_pitch_max
-            raw = min(max(raw, -limit), limit)
+            mid = r_ws @ np.array([x_cop, s_pos[1], s_pos[2]])  # the point over the COP
+            tau_mid = _moment(feet_w - mid, lam_w)
+            raw = posture_pitch(self.centroid, f_s, -float(tau_mid[1]), self.pitch)
+            raw = min(max(raw, self.pitch_min), self.pitch_max)
         else:
             raw = 0.0
         return d, lam_w, f_s, tau_feet, raw
 
-    def start(self, p_b, pdot, u0, x_cop: float, xddot: float, feet_s: np.ndarray) -> np.ndarray:
-        """Settle the posture filter for a start at rest in the posture; returns R_target."""
+    def start(self, p_b, pdot, u0, x_cop: float, xddot: float, feet_s: np.ndarray) -> float:
+        """Settle the posture filter for a start at rest in the posture; returns its pitch (rad)."""
         self.pitch = 0.0
         self.pitch = self.forces(p_b, pdot, u0, x_cop, xddot, feet_s)[4]
         self.allocator.reset(self.r_ws @ (-self.g_s))
-        return self.r_ws @ rot_y(self.pitch)
+        return self.pitch
 
     def step(
-        self, q, p_b, pdot, r_wb, omega, u0, x_cop: float, xddot: float, feet_s, dt: float
+        self,
+        q,
+        p_b,
+        pdot,
+        r_wb,
+        omega,
+        u0,
+        x_cop: float,
+        xddot: float,
+        feet_s,
+        dt: float,
     ) -> ControlStep:
         """One control interval of ``dt`` (s): plant coordinates ``q``, COM ``p_b``, ``pdot``
         (world), body rotation ``r_wb`` and angular velocity ``omega`` (world), the MPC's

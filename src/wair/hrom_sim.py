@@ -13,12 +13,12 @@ from .hrom_control import (
     HromSettings,
     euler_rate_matrix,
     euler_zyx,
+    footholds,
     leg_ik,
-    world_angular_velocity,
-    leg_limit_margins,
     rot_y,
     rotation_zyx,
     slope_rotation,
+    world_angular_velocity,
 )
 from .params import LEGS, HuskyParams
 
@@ -188,10 +188,12 @@ PAIRS = ((0, 3), (2, 1))
 class DiagonalGait:
     """Diagonal two-point-contact gait with fixed footholds on the slope.
 
-    Step j has the pair ``PAIRS[j % 2]`` in stance on footholds placed so that their midpoint
-    is the step's COP ``c`` (S-x, m) and each foot sits under its hip when the COM is over the
-    COP: foot i at ``(c + l_h,i,x - mean_pair(l_h,x), l_h,i,y, 0)`` in S. The legs are
-    symmetric about the sagittal plane, so the feet's lateral COP is 0. When the COP moves to
+    Step j has the pair ``PAIRS[j % 2]`` in stance on the footholds of
+    ``wair.hrom_control.footholds``: their midpoint is the step's COP ``c`` (S-x, m), each
+    foot near the point under its hip (along the slope normal) when the COM is over the COP
+    with the body in its posture (pitched by psi about S-y from the slope), shifted to even
+    the legs' swing. The legs are symmetric about the sagittal plane, so the feet's lateral
+    COP is 0. When the COP moves to
     a new value (the VLIP's heuristic), the other pair touches down at the new COP and the
     old pair lifts off. A swing foot moves from its last foothold towards the next one
     predicted with the last step length, on a straight line lifted by ``4 h s (1 - s)`` along
@@ -200,8 +202,13 @@ class DiagonalGait:
     limits but do not enter the dynamics.
     """
 
-    def __init__(self, params: HuskyParams, x_cop: float, step: float, swing_height: float = 0.05) -> None:
+    def __init__(
+        self, params: HuskyParams, x_cop: float, step: float, swing_height: float = 0.05, pitch: float = 0.0
+    ) -> None:
         self.hips = np.asarray(params.hip_offsets, dtype=float)
+        self.y0 = params.vlip_height
+        self.stride = abs(float(step))
+        self.pitch = float(pitch)
         self.swing_height = float(swing_height)
         self.pair_index = 0
         self.steps = 0
@@ -224,15 +231,18 @@ class DiagonalGait:
         return PAIRS[1 - self.pair_index]
 
     def foothold(self, leg: int, x_cop: float) -> np.ndarray:
-        """Foothold of ``leg`` (S, m) in a step with COP ``x_cop``."""
+        """Foothold of ``leg`` (S, m) in a step with COP ``x_cop`` and the current posture."""
         pair = PAIRS[0] if leg in PAIRS[0] else PAIRS[1]
-        mean_x = self.hips[list(pair), 0].mean()
-        return np.array([x_cop + self.hips[leg, 0] - mean_x, self.hips[leg, 1], 0.0])
+        feet = footholds(self.hips, self.y0, self.pitch, self.stride, x_cop, pair)
+        return feet[pair.index(leg)]
 
-    def update(self, x_cop: float) -> bool:
-        """Move to the COP ``x_cop`` (m, S-x); returns True when that is a step (pair switch)."""
+    def update(self, x_cop: float, pitch: float | None = None) -> bool:
+        """Move to the COP ``x_cop`` (m, S-x) with the posture ``pitch`` (rad, None: keep);
+        returns True when that is a step (a pair switch)."""
         if abs(x_cop - self.x_cop) < 1e-12:
             return False
+        if pitch is not None:
+            self.pitch = float(pitch)
         step = x_cop - self.x_cop
         self.step_length = step
         self.pair_index = 1 - self.pair_index
@@ -259,63 +269,57 @@ class DiagonalGait:
 #: Constraints checked at every control step, in the order ties are reported.
 CONSTRAINTS = ("mpc", "friction", "thrust", "leg_length", "hip_angle", "attitude", "tracking")
 
-#: The VLIP columns of the log (the same names as the VLIP run's), then ``hrom_columns()``.
-VLIP_COLUMNS = ("t", "x_com", "xdot_com", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lambda_y", "F_x", "F_y")
-
 
 def hrom_columns() -> list[str]:
-    """Names of the HROM columns of the log, in order (units and frames in ``COLUMN_DOC``)."""
-    cols = ["mpc_iterations", "mpc_solve_time_us"]
-    cols += ["p_x", "p_y", "p_z", "roll", "pitch", "yaw", "att_x", "att_y", "att_z", "posture_pitch"]
+    """Names of the HROM columns of the log, after the VLIP run's ``LOG_COLUMNS`` (units and
+    frames in ``COLUMN_DOC``)."""
+    cols = ["p_x", "p_y", "p_z", "roll", "pitch", "yaw", "att_x", "att_y", "att_z", "posture_pitch"]
     cols += ["v_x", "v_y", "v_z", "omega_x", "omega_y", "omega_z"]
-    cols += ["com_s_x", "com_s_y", "com_s_z", "comdot_s_x", "comdot_s_y", "comdot_s_z", "stance_pair"]
+    cols += ["com_s_y", "com_s_z", "comdot_s_y", "comdot_s_z", "stance_pair"]
     for leg in LEGS:
         cols += [f"contact_{leg}", f"f_{leg}_x", f"f_{leg}_y", f"f_{leg}_z", f"cone_margin_{leg}"]
-    cols += ["dist_residual", "dist_iterations", "dist_solve_time_us"]
+    cols += ["dist_residual", "dist_iterations", "dist_solve_us"]
+    for leg in LEGS:
+        cols += [f"foot_{leg}_x", f"foot_{leg}_y", f"foot_{leg}_z"]
     for leg in LEGS:
         cols += [f"phi_{leg}", f"gamma_{leg}", f"l_{leg}"]
     cols += [f"leg_margin_{leg}" for leg in LEGS]
     for k in LEGS:
         cols += [f"thrust_{k}_x", f"thrust_{k}_y", f"thrust_{k}_z", f"thrust_{k}_norm"]
-    cols += [
-        "thrust_needed_max",
-        "thrust_saturated",
-        "alloc_residual",
-        "alloc_iterations",
-        "alloc_solve_time_us",
-    ]
+    cols += ["thrust_needed_max", "thrust_saturated", "alloc_residual", "alloc_iterations", "alloc_solve_us"]
     cols += ["thrust_F_s_x", "thrust_F_s_y", "thrust_F_s_z"]
     cols += ["wrench_F_x", "wrench_F_y", "wrench_F_z", "wrench_tau_x", "wrench_tau_y", "wrench_tau_z"]
-    cols += ["vlip_pred_x_com", "vlip_pred_error"]
+    cols += ["vlip_pred_x", "vlip_pred_error"]
     return cols
 
 
-#: Units and frames of the HROM log columns (by name or prefix).
+#: Units and frames of the HROM log columns (by name or prefix); the VLIP columns are those of
+#: ``wair.simulate.LOG_COLUMNS`` (x, xdot: the HROM's COM along the slope).
 COLUMN_DOC = {
-    "mpc_iterations, mpc_solve_time_us": "ProxSuite iterations and wall time of the MPC step (us)",
     "p_": "body COM position, m, world",
     "roll, pitch, yaw": "body ZYX Euler angles (the paper's Phi_B), rad",
     "att_": "attitude error, rotation vector of R_WB R_target', rad, world",
     "posture_pitch": "attitude target: pitch about S-y from the slope-aligned pose, rad",
     "v_": "COM velocity, m/s, world",
     "omega_": "body angular velocity, rad/s, world",
-    "com_s_, comdot_s_": "COM position, velocity in the slope frame S (x up, y lateral, z normal), m, m/s",
+    "com_s_, comdot_s_": "COM lateral (y) and normal (z) position and velocity in the slope frame S, m, m/s",
     "stance_pair": "0: FR+HL in stance, 1: FL+HR",
     "contact_<leg>": "1 if the leg is in stance",
     "f_<leg>_": "foot force on the robot, N, slope frame (x along, y lateral, z normal); 0 in swing",
     "cone_margin_<leg>": "mu f_z - |f_t| of the exact friction cone, N (NaN in swing)",
-    "dist_": "force-distribution QP: max |residual| (N, N m), iterations, solve time (us)",
+    "dist_": "force-distribution QP: max |residual| (N, N m), iterations, wall time (us)",
+    "foot_<leg>_": "foot position, m, world (stance: the foothold; swing: the swing path)",
     "phi_, gamma_, l_": "leg states (eq. 2): rad, rad, m",
     "leg_margin_<leg>": "least margin to the leg limits, min(l - l_min, l_max - l, a_max - |phi|,"
     " a_max - |gamma|), m or rad (< 0: violated)",
     "thrust_<k>_x/y/z, _norm": "thruster force, N, world, and its magnitude",
     "thrust_needed_max": "largest thruster force the minimum-norm allocation of the desired wrench needs, N",
     "thrust_saturated": "1 if the desired wrench was beyond the thrust limit",
-    "alloc_": "thrust-allocation QP: max |residual| (N, N m), iterations (all passes), solve time (us)",
+    "alloc_": "thrust-allocation: max |residual| (N, N m), QP iterations (0: closed form), wall time (us)",
     "thrust_F_s_": "thrusters' total desired force, N, slope frame (x, z: eq. 10's F_x, F_y)",
     "wrench_": "thrusters' desired wrench about the COM, N and N m, world",
-    "vlip_pred_x_com": "VLIP prediction of x_com at the next row from this row's HROM state and input, m",
-    "vlip_pred_error": "the HROM's x_com at the next row minus that prediction, m",
+    "vlip_pred_x": "VLIP prediction of x at the next row from this row's HROM state and input, m",
+    "vlip_pred_error": "the HROM's x at the next row minus that prediction, m",
 }
 
 
@@ -323,13 +327,13 @@ COLUMN_DOC = {
 class LoopResult:
     """What ``closed_loop`` returns.
 
-    ``log``: column -> array, one row per control step (state at t, input held over [t, t +
-    dt]); ``mpc_status`` is a column of strings. ``first_violation``: constraint -> first
-    time (s) it was violated, or None; ``violations``: constraint -> number of control steps
-    violating it; ``diverged``: the time the run was stopped because the body was lost (None
-    if it ran to the end), ``diverged_reason``; ``steps``: gait steps taken; ``wall_time_s``;
-    ``timings``: wall time (s) spent in the MPC, the controller (distribution, wrench,
-    allocation), the plant (RK4) and the rest (gait, legs, checks, log).
+    ``log``: column -> array, one row per MPC step (state at t, input held over [t, t + dt]),
+    columns ``wair.simulate.LOG_COLUMNS`` then ``hrom_columns()``; ``first_violation``:
+    constraint -> first time (s) it was violated, or None; ``violations``: constraint -> number
+    of steps violating it; ``diverged``: the time the run was stopped because the body was lost
+    (None if it ran to the end), ``diverged_reason``; ``steps``: gait steps taken;
+    ``wall_time_s``; ``timings``: wall time (s) spent in the MPC, the controller
+    (distribution, wrench, allocation), the plant (RK4) and the rest (gait, legs, checks, log).
     """
 
     log: dict[str, np.ndarray]
@@ -342,147 +346,140 @@ class LoopResult:
     timings: dict[str, float]
 
 
-def closed_loop(
-    plant: HromPlant,
-    mpc,
-    vlip,
-    reference,
-    cop_rule,
-    *,
-    mu: float,
-    duration: float,
-    control_dt: float,
-    plant_dt: float,
-    x0: np.ndarray,
-    x_cop0: float,
-    stride: float,
-    settings: HromSettings | None = None,
-    mpc_ok=None,
-    progress=None,
-) -> LoopResult:
-    """The HROM closed loop: VLIP MPC -> ``HromController`` -> RK4 of the plant.
+def closed_loop(scenario, settings: HromSettings | None = None, progress=None) -> LoopResult:
+    """The paper's scenario (``wair.simulate.Scenario``) on the HROM.
 
-    ``mpc.solve(x, x_ref, x_cop)`` gives ``u0 = [lambda_x, lambda_y]`` (N, eq. 10 signs);
-    ``reference(t)`` gives ``(x_ref for the MPC, [x_ref, xdot_ref] at t)``; ``cop_rule(t, x,
-    x_cop)`` the COP (m, S-x) for the VLIP state ``x = [x_com, xdot_com]`` and the current
-    COP; ``mpc_ok(result)`` whether an MPC result counts as solved. ``x0`` is the initial VLIP
-    state: the COM starts at ``(x0[0], 0, y0)`` in S moving at ``x0[1]`` along S-x, the body at
-    rest in its posture target. Inputs are computed every ``control_dt`` and held over
-    ``round(control_dt / plant_dt)`` RK4 steps. ``progress(t)`` is called every simulated second.
+    The same MPC, reference and COP rule as the VLIP run (``wair.simulate``): the MPC sees the
+    HROM's COM along the slope and the reference at the next ``horizon`` samples; the COP
+    steps by a stride whenever the COM is more than half a stride from it, and each COP step is
+    a gait step (``DiagonalGait``). Under the MPC, ``HromController`` turns its force into foot
+    forces and thruster forces, held over the ``scenario.substeps`` RK4 steps of
+    ``HromPlant`` of one MPC period. The COM starts on the reference (``x0``, ``xdot0``) at
+    height y0 over the slope, the body at rest in its posture target. ``progress(done,
+    total)`` is called about a hundred times, in MPC steps.
     """
     import time
 
-    settings = HromSettings() if settings is None else settings
-    p = plant.params
-    y0 = p.vlip_height
-    r_ws = slope_rotation(plant.slope)
-    r_sw = r_ws.T
-    n_sub = int(round(control_dt / plant_dt))
-    if n_sub < 1 or abs(n_sub * plant_dt - control_dt) > 1e-9 * control_dt:
-        raise ValueError(f"control_dt {control_dt} s must be a whole number of plant steps of {plant_dt} s")
-    n_ctrl = int(round(duration / control_dt))
-    gait = DiagonalGait(p, x_cop0, stride, settings.swing_height)
-    ctrl = HromController(plant.model, p, plant.slope, mu, settings)
-    mpc_ok = (lambda r: True) if mpc_ok is None else mpc_ok
-    limits = (p.leg_length_min, p.leg_length_max, p.hip_angle_max)
+    from .simulate import LOG_COLUMNS
+    from .vlip import Vlip
 
-    cols = list(VLIP_COLUMNS) + hrom_columns()
-    c_ = {c: i for i, c in enumerate(cols)}
-    data = np.full((n_ctrl, len(cols)), np.nan)
+    scenario.validate()
+    settings = HromSettings() if settings is None else settings
+    p = scenario.husky_params()
+    y0 = p.vlip_height
+    alpha = math.radians(scenario.slope_deg)
+    plant = HromPlant(p, alpha, settings.backend)
+    vlip = Vlip(p, settings.backend)
+    mpc = scenario.mpc(vlip)
+    ctrl = HromController(plant.model, p, alpha, scenario.mu, settings, scenario.stride)
+    n, horizon, dt = scenario.steps, scenario.horizon, scenario.dt
+    nsub = scenario.substeps
+    h = dt / nsub
+    stride = scenario.stride
+    half = 0.5 * stride
+    ref = np.column_stack(scenario.reference(dt * np.arange(n + horizon + 1)))
+    r_ws = slope_rotation(alpha)
+    r_sw = r_ws.T
+    limits = (p.leg_length_min, p.leg_length_max, p.hip_angle_max)
+    hips = p.hip_offsets
+
+    cols = list(LOG_COLUMNS) + hrom_columns()
+    n_vlip = len(LOG_COLUMNS)
+    data = np.full((n, len(cols)), np.nan)
+    status, fallback = [], []
     first = dict.fromkeys(CONSTRAINTS)
     counts = dict.fromkeys(CONSTRAINTS, 0)
     diverged, reason = None, ""
-    statuses: list[str] = []
     lam = np.zeros(12)
-    i_mpc, i_pose, i_feet = c_["mpc_iterations"], c_["p_x"], c_["contact_FR"]
-    i_dist, i_legs, i_thr = c_["dist_residual"], c_["phi_FR"], c_["thrust_FR_x"]
-    i_need, i_pred = c_["thrust_needed_max"], c_["vlip_pred_x_com"]
-    p_start = r_ws @ [x0[0], 0.0, y0]
-    v_start = r_ws @ [x0[1], 0.0, 0.0]
+
+    x_com0 = float(scenario.x0)
+    xdot0 = float(scenario.v_initial if scenario.xdot0 is None else scenario.xdot0)
+    x_cop = x_com0 + half
+    gait = DiagonalGait(p, x_cop, stride, settings.swing_height)
+    p_start, v_start = r_ws @ [x_com0, 0.0, y0], r_ws @ [xdot0, 0.0, 0.0]
     x = plant.state(p_start, r_ws, v_start, np.zeros(3))
+    xv = np.empty(2)
     clock = time.perf_counter
     t_mpc = t_ctrl = t_plant = 0.0
     t_wall = clock()
-    next_report = 1.0
+    every = max(1, n // 100)
     rows = 0
-    for k in range(n_ctrl):
-        t = k * control_dt
+    for k in range(n):
+        t = k * dt
         p_b, pdot = x[:3], x[6:9]
         s_pos, s_vel = r_sw @ p_b, r_sw @ pdot
-        xv = np.array([s_pos[0], s_vel[0]])
-        x_cop = float(cop_rule(t, xv, gait.x_cop))
-        gait.update(x_cop)
-        x_ref_mpc, x_ref_now = reference(t)
+        xv[0], xv[1] = s_pos[0], s_vel[0]
+        while xv[0] - x_cop > half:  # the COP rule of wair.simulate
+            x_cop += stride
+        while x_cop - xv[0] > half * (1 + 1e-9) + 1e-12:
+            x_cop -= stride
+        gait.update(x_cop, ctrl.pitch)
         t1 = clock()
-        res = mpc.solve(xv, x_ref_mpc, x_cop)
+        res = mpc.solve(xv, ref[k + 1 : k + 1 + horizon], x_cop)
         t2 = clock()
         t_mpc += t2 - t1
-        u0 = np.asarray(res.u0, dtype=float)
+        u0 = res.u0
         xdd = float(vlip.com_accel(xv, u0, x_cop))
+        if k == 0:  # start at rest in the posture target, on footholds for that posture
+            for _ in range(2):
+                pitch0 = ctrl.start(p_b, pdot, u0, x_cop, xdd, gait.feet[list(gait.stance)])
+                gait = DiagonalGait(p, x_cop, stride, settings.swing_height, pitch0)
+            x = plant.state(p_start, r_ws @ rot_y(ctrl.pitch), v_start, np.zeros(3))
         stance = gait.stance
         feet_s = gait.feet[list(stance)]
-        if k == 0:  # start at rest in the posture target
-            x = plant.state(p_start, ctrl.start(p_b, pdot, u0, x_cop, xdd, feet_s), v_start, np.zeros(3))
         r_wb = plant.body_rotation(x)
         omega = plant.angular_velocity(x)
         t1 = clock()
-        out = ctrl.step(x[:6], p_b, pdot, r_wb, omega, u0, x_cop, xdd, feet_s, control_dt)
-        t_ctrl += clock() - t1
+        out = ctrl.step(x[:6], p_b, pdot, r_wb, omega, u0, x_cop, xdd, feet_s, dt)
+        t2 = clock()
+        t_ctrl += t2 - t1
         d, a = out.distribution, out.allocation
         lam[:] = 0.0
         for j, i in enumerate(stance):
             lam[3 * i : 3 * i + 3] = out.foot_forces[j]
-        feet_now = gait.foot_positions(s_pos[0]) @ r_sw  # stance on footholds, swing on its path
-        legs = plant.leg_states(x, feet_now)
-        margins = leg_limit_margins(legs, *limits)
+        feet_now = gait.foot_positions(xv[0]) @ r_sw  # stance on footholds, swing on its path
+        legs, margins = _legs((feet_now - p_b) @ r_wb - hips, *limits)
+        fx, fy = vlip.thrust(xv, u0, x_cop, alpha).tolist()
+        pred = _vlip_predict(vlip, xv, u0, x_cop, dt)
 
-        row = data[k]
-        row[0:8] = (t, xv[0], xv[1], x_ref_now[0], x_ref_now[1], x_cop, u0[0], u0[1])
-        row[8:10] = vlip.thrust(xv, u0, x_cop, plant.slope)
-        statuses.append(str(res.status))
-        row[i_mpc] = float(getattr(res, "iterations", np.nan))
-        row[i_mpc + 1] = float(getattr(res, "solve_time_us", np.nan))
-        row[i_pose : i_pose + 3] = p_b
-        row[i_pose + 3 : i_pose + 6] = euler_zyx(r_wb)
-        row[i_pose + 6 : i_pose + 9] = out.attitude_error
-        row[i_pose + 9] = out.pitch
-        row[i_pose + 10 : i_pose + 13] = pdot
-        row[i_pose + 13 : i_pose + 16] = omega
-        row[i_pose + 16 : i_pose + 19] = s_pos
-        row[i_pose + 19 : i_pose + 22] = s_vel
-        row[i_pose + 22] = gait.pair_index
-        row[i_feet : i_feet + 20] = 0.0
-        row[i_feet + 4 : i_feet + 20 : 5] = np.nan
+        # log row: the VLIP run's columns, then the HROM's
+        cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
         for j, i in enumerate(stance):
-            c = i_feet + 5 * i
-            row[c] = 1.0
-            row[c + 1 : c + 4] = d.forces[j]
-            row[c + 4] = d.cone_margin[j]
-        row[i_dist : i_dist + 3] = (np.max(np.abs(d.residual)), d.iterations, d.solve_time_us)
-        row[i_legs : i_legs + 12] = legs.ravel()
-        row[i_legs + 12 : i_legs + 16] = margins.min(axis=1)
-        for j in range(4):
-            c = i_thr + 4 * j
-            row[c : c + 3] = a.forces[j]
-            row[c + 3] = a.norms[j]
-        row[i_need : i_need + 5] = (out.thrust_needed, a.saturated, np.max(np.abs(a.residual)), a.iterations,
-                                    a.solve_time_us)  # fmt: skip
-        row[i_need + 5 : i_need + 8] = out.thrust_force_s
-        row[i_need + 8 : i_need + 14] = out.wrench
-        row[i_pred] = _vlip_predict(vlip, xv, u0, x_cop, control_dt)[0]
+            cone[5 * i : 5 * i + 5] = [1.0, *d.forces[j].tolist(), float(d.cone_margin[j])]
+        thr = np.column_stack([a.forces, a.norms]).ravel().tolist()
+        data[k, : n_vlip - 5] = (t, xv[0], xv[1], ref[k, 0], ref[k, 1], x_cop, u0[0], u0[1], fx, fy, xdd)
+        data[k, n_vlip - 5 : n_vlip - 3] = (res.solve_time_us, res.iterations)
+        data[k, n_vlip - 1] = res.relinearised
+        status.append(res.status)
+        fallback.append(res.fallback)
+        err = out.attitude_error
+        row = [
+            *p_b.tolist(),
+            *euler_zyx(r_wb).tolist(),
+            *err.tolist(),
+            out.pitch,
+            *pdot.tolist(),
+            *omega.tolist(),
+        ]
+        row += [s_pos[1], s_pos[2], s_vel[1], s_vel[2], gait.pair_index, *cone]
+        row += [float(np.abs(d.residual).max()), d.iterations, d.solve_time_us]
+        row += feet_now.ravel().tolist() + legs + margins[:4] + thr
+        row += [a.needed, float(a.saturated), float(np.abs(a.residual).max()), a.iterations, a.solve_time_us]
+        row += out.thrust_force_s.tolist() + out.wrench.tolist() + [float(pred[0]), math.nan]
+        data[k, n_vlip:] = row
         if k > 0:
-            data[k - 1, i_pred + 1] = xv[0] - data[k - 1, i_pred]
+            data[k - 1, -1] = xv[0] - data[k - 1, -2]
 
-        att = float(np.linalg.norm(out.attitude_error))
+        att = math.sqrt(float(err @ err))
         offset = max(abs(s_pos[1]), abs(s_pos[2] - y0))
         violated = (
-            not mpc_ok(res),
+            res.status != "solved",
             not d.feasible,
             a.saturated,
-            bool(np.min(margins[:, :2]) < 0.0),
-            bool(np.min(margins[:, 2:]) < 0.0),
+            margins[4] < 0.0,
+            margins[5] < 0.0,
             att > settings.attitude_bound,
-            abs(xv[0] - x_ref_now[0]) > settings.tracking_bound or offset > settings.offset_bound,
+            abs(xv[0] - ref[k, 0]) > settings.tracking_bound or offset > settings.offset_bound,
         )
         for name, bad in zip(CONSTRAINTS, violated):
             if bad:
@@ -492,34 +489,49 @@ def closed_loop(
         rows = k + 1
         if att > settings.divergence_attitude or offset > settings.divergence_offset:
             diverged = t
-            reason = (
-                "attitude error" if att > settings.divergence_attitude else "COM offset from the VLIP plane"
-            )
+            reason = "attitude error" if att > settings.divergence_attitude else "COM off the VLIP's plane"
             break
+        t1 = clock()
         try:
-            t1 = clock()
-            x = plant.integrate(x, a.forces.ravel(), lam, feet_w_of(gait, r_sw), stance, plant_dt, n_sub)
-            t_plant += clock() - t1
+            x = plant.integrate(x, a.forces.ravel(), lam, gait.feet @ r_sw, stance, h, nsub)
         except ValueError as e:  # the generated code refuses a non-finite state
-            diverged, reason = t + control_dt, f"non-finite state ({e})"
+            diverged, reason = t + dt, f"non-finite state ({e})"
             break
+        t_plant += clock() - t1
         if not np.all(np.isfinite(x)):
-            diverged, reason = t + control_dt, "non-finite state"
+            diverged, reason = t + dt, "non-finite state"
             break
-        if progress is not None and t + control_dt >= next_report - 1e-9:
-            progress(t + control_dt)
-            next_report += 1.0
+        if progress is not None and (k % every == 0 or k == n - 1):
+            progress(k + 1, n)
+    wall = clock() - t_wall
     data = data[:rows]
     log = {c: data[:, i] for i, c in enumerate(cols)}
-    log["mpc_status"] = np.array(statuses[:rows], dtype=object)
-    wall = clock() - t_wall
+    log["status"] = np.array(status[:rows], dtype=object)
+    log["fallback"] = np.array(fallback[:rows], dtype=object)
+    log["iterations"] = log["iterations"].astype(int)
+    log["relinearised"] = log["relinearised"].astype(int)
     timings = {"mpc": t_mpc, "controller": t_ctrl, "plant": t_plant, "other": wall - t_mpc - t_ctrl - t_plant}
     return LoopResult(log, first, counts, diverged, reason, gait.steps, wall, timings)
 
 
-def feet_w_of(gait: DiagonalGait, r_sw: np.ndarray) -> np.ndarray:
-    """The gait's footholds (4, 3) in the world frame."""
-    return gait.feet @ r_sw
+def _legs(d: np.ndarray, length_min: float, length_max: float, angle_max: float) -> tuple[list, list]:
+    """Leg states and limit margins of the feet ``d`` (4, 3) relative to the hips, body frame.
+
+    Returns (12 floats [phi, gamma, l] per leg, 6 floats: the least margin of each leg, then
+    the least length margin and the least angle margin over the legs), see ``leg_ik`` and
+    ``leg_limit_margins``; NumPy is slow on 4 x 3.
+    """
+    legs, least = [], []
+    worst_l = worst_a = math.inf
+    for dx, dy, dz in d.tolist():
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
+        phi, gamma = math.atan2(-dx, -dz), math.asin(max(-1.0, min(1.0, dy / length)))
+        legs += [phi, gamma, length]
+        m_l = min(length - length_min, length_max - length)
+        m_a = angle_max - max(abs(phi), abs(gamma))
+        least.append(min(m_l, m_a))
+        worst_l, worst_a = min(worst_l, m_l), min(worst_a, m_a)
+    return legs, least + [worst_l, worst_a]
 
 
 def _vlip_predict(vlip, x: np.ndarray, u0: np.ndarray, x_cop: float, h: float) -> np.ndarray:

@@ -1,0 +1,397 @@
+"""Figures and the animation of an HROM run (``wair.hrom_sim``) and of the HROM sweep.
+
+Every function takes the run's log (column -> array, the columns of ``wair.hrom_sim``),
+writes one file and returns its path. Figures are PNG (matplotlib, Agg); the animation is a
+GIF drawn with Pillow directly (a few ms a frame, no matplotlib in the loop). Angles are shown
+in degrees, everything else in SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .params import LEGS, HuskyParams
+
+LEG_COLORS = {"FR": "tab:red", "HR": "tab:orange", "FL": "tab:blue", "HL": "tab:cyan"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
+def _shade(ax, t: np.ndarray, mask: np.ndarray, color: str = "tab:red", label: str | None = None) -> None:
+    """Shade the time spans where ``mask`` holds."""
+    if not np.any(mask):
+        return
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.01
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
+        ax.axvspan(t[a], t[b - 1] + dt, color=color, alpha=0.15, lw=0, label=label if k == 0 else None)
+
+
+# ----------------------------------------------------------------------------- run figures
+
+
+def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "") -> Path:
+    """VLIP prediction against the HROM's COM: position and velocity along the slope, errors."""
+    plt = _plt()
+    t = log["t"]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    ax[0].plot(t, log["x_ref"], "k--", lw=1, label="reference")
+    if vlip_log is not None:
+        ax[0].plot(vlip_log["t"], vlip_log["x_com"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run")
+    ax[0].plot(t, log["x_com"], color="tab:purple", lw=1.2, label="HROM")
+    ax[0].step(t, log["x_cop"], where="post", color="0.6", lw=0.8, label="COP")
+    ax[0].set_ylabel("x along slope (m)")
+    ax[0].legend(loc="upper left", fontsize=8, ncol=2)
+    ax[1].plot(t, log["xdot_ref"], "k--", lw=1, label="reference")
+    if vlip_log is not None:
+        ax[1].plot(
+            vlip_log["t"], vlip_log["xdot_com"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run"
+        )
+    ax[1].plot(t, log["xdot_com"], color="tab:purple", lw=1.2, label="HROM")
+    ax[1].set_ylabel("xdot along slope (m/s)")
+    ax[1].legend(loc="upper left", fontsize=8)
+    if vlip_log is not None:
+        vx = np.interp(t, vlip_log["t"], vlip_log["x_com"])
+        ax[2].plot(t, 1e3 * (log["x_com"] - vx), color="tab:purple", label="HROM - VLIP run, along slope")
+    ax[2].plot(
+        t, 1e3 * log["vlip_pred_error"], color="tab:green", lw=1, label="HROM - VLIP one-step prediction"
+    )
+    ax[2].plot(
+        t, 1e3 * (log["com_s_z"] - log["com_s_z"][0]), color="tab:brown", lw=1, label="normal height - y0"
+    )
+    ax[2].plot(t, 1e3 * log["com_s_y"], color="0.5", lw=1, label="lateral")
+    _shade(ax[2], t, log["thrust_saturated"] > 0, label="thrust saturated")
+    ax[2].set_ylabel("COM error (mm)")
+    ax[2].set_xlabel("t (s)")
+    ax[2].legend(loc="upper left", fontsize=8)
+    ax[0].set_title(title or "COM: VLIP prediction vs HROM")
+    return _finish(fig, path)
+
+
+def plot_attitude(log: dict, bound: float, path: Path, title: str = "") -> Path:
+    """Body attitude (paper's Euler angles), its error to the posture target, angular rates."""
+    plt = _plt()
+    t = log["t"]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for name, color in (("roll", "tab:red"), ("pitch", "tab:green"), ("yaw", "tab:blue")):
+        ax[0].plot(t, np.degrees(log[name]), color=color, label=name)
+    slope_pitch = np.degrees(log["pitch"][0] - log["posture_pitch"][0] - log["att_y"][0])
+    ax[0].plot(t, slope_pitch + np.degrees(log["posture_pitch"]), "k--", lw=1, label="pitch target")
+    ax[0].set_ylabel("body ZYX angles (deg)")
+    ax[0].legend(loc="best", fontsize=8, ncol=4)
+    for name, color in (("att_x", "tab:red"), ("att_y", "tab:green"), ("att_z", "tab:blue")):
+        ax[1].plot(t, np.degrees(log[name]), color=color, label=name.replace("att_", "error about "))
+    err = np.degrees(np.sqrt(log["att_x"] ** 2 + log["att_y"] ** 2 + log["att_z"] ** 2))
+    ax[1].plot(t, err, "k", lw=0.8, label="|error|")
+    ax[1].axhline(math.degrees(bound), color="tab:red", ls=":", lw=1, label="bound")
+    ax[1].axhline(-math.degrees(bound), color="tab:red", ls=":", lw=1)
+    ax[1].set_ylabel("attitude error (deg, world axes)")
+    ax[1].legend(loc="best", fontsize=8, ncol=3)
+    for name, color in (("omega_x", "tab:red"), ("omega_y", "tab:green"), ("omega_z", "tab:blue")):
+        ax[2].plot(t, log[name], color=color, label=name)
+    ax[2].set_ylabel("angular velocity (rad/s, world)")
+    ax[2].set_xlabel("t (s)")
+    ax[2].legend(loc="best", fontsize=8, ncol=3)
+    ax[0].set_title(title or "Body attitude")
+    return _finish(fig, path)
+
+
+def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
+    """Per-foot forces (slope frame) and exact friction-cone margins."""
+    plt = _plt()
+    t = log["t"]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for leg in LEGS:
+        c = LEG_COLORS[leg]
+        on = log[f"contact_{leg}"] > 0
+        ax[0].plot(t, np.where(on, log[f"f_{leg}_z"], np.nan), color=c, label=f"{leg} normal")
+        ax[0].plot(
+            t, np.where(on, log[f"f_{leg}_x"], np.nan), color=c, ls="--", lw=1, label=f"{leg} along slope"
+        )
+        ax[1].plot(t, np.where(on, log[f"f_{leg}_y"], np.nan), color=c, lw=1, label=leg)
+        ax[2].plot(t, log[f"cone_margin_{leg}"], color=c, label=leg)
+    ax[0].set_ylabel("foot force (N, slope frame)")
+    ax[0].legend(loc="best", fontsize=7, ncol=4)
+    ax[1].set_ylabel("lateral foot force (N)")
+    ax[1].legend(loc="best", fontsize=7, ncol=4)
+    ax[2].axhline(0.0, color="k", lw=0.8)
+    ax[2].set_ylabel(f"cone margin mu f_n - |f_t| (N), mu = {mu:g}")
+    ax[2].set_xlabel("t (s)")
+    ax[2].legend(loc="best", fontsize=7, ncol=4)
+    ax[0].set_title(title or "Foot forces and friction cones")
+    return _finish(fig, path)
+
+
+def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Path:
+    """Leg lengths and hip angles against their limits."""
+    plt = _plt()
+    t = log["t"]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for leg in LEGS:
+        c = LEG_COLORS[leg]
+        stance = log[f"contact_{leg}"] > 0
+        for k, (name, scale) in enumerate(
+            ((f"l_{leg}", 1.0), (f"phi_{leg}", 180 / math.pi), (f"gamma_{leg}", 180 / math.pi))
+        ):
+            ax[k].plot(t, log[name] * scale, color=c, lw=0.8, alpha=0.5)
+            ax[k].plot(
+                t, np.where(stance, log[name] * scale, np.nan), color=c, lw=1.6, label=f"{leg} (bold: stance)"
+            )
+    for value in (params.leg_length_min, params.leg_length_max):
+        ax[0].axhline(value, color="k", ls=":", lw=1)
+    for k in (1, 2):
+        for value in (-params.hip_angle_max, params.hip_angle_max):
+            ax[k].axhline(math.degrees(value), color="k", ls=":", lw=1)
+    ax[0].set_ylabel("leg length l (m)")
+    ax[1].set_ylabel("phi (deg)")
+    ax[2].set_ylabel("gamma (deg)")
+    ax[2].set_xlabel("t (s)")
+    ax[0].legend(loc="best", fontsize=7, ncol=4)
+    ax[0].set_title(title or "Leg states against limits (dotted)")
+    return _finish(fig, path)
+
+
+def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
+    """Each thruster's force against the limit, what the task needs, the thrusters' wrench."""
+    plt = _plt()
+    t = log["t"]
+    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for leg in LEGS:
+        ax[0].plot(t, log[f"thrust_{leg}_norm"], color=LEG_COLORS[leg], label=f"thruster {leg}")
+    ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed (min-norm)")
+    ax[0].axhline(f_max, color="tab:red", ls=":", label="limit")
+    _shade(ax[0], t, log["thrust_saturated"] > 0, label="saturated")
+    ax[0].set_ylabel("|thruster force| (N)")
+    ax[0].legend(loc="best", fontsize=7, ncol=3)
+    ax[1].plot(t, log["F_x"], color="tab:green", lw=2.5, alpha=0.5, label="F_x VLIP (eq. 10)")
+    ax[1].plot(t, log["F_y"], color="tab:blue", lw=2.5, alpha=0.5, label="F_y VLIP (eq. 10)")
+    ax[1].plot(t, log["thrust_F_s_x"], color="tab:green", lw=1, label="HROM along slope")
+    ax[1].plot(t, log["thrust_F_s_z"], color="tab:blue", lw=1, label="HROM normal")
+    ax[1].plot(t, log["thrust_F_s_y"], color="0.5", lw=1, label="HROM lateral")
+    ax[1].set_ylabel("thrusters' force (N, slope frame)")
+    ax[1].legend(loc="best", fontsize=7, ncol=3)
+    for name, color in (
+        ("wrench_tau_x", "tab:red"),
+        ("wrench_tau_y", "tab:green"),
+        ("wrench_tau_z", "tab:blue"),
+    ):
+        ax[2].plot(t, log[name], color=color, label=name.replace("wrench_tau_", "moment about "))
+    ax[2].set_ylabel("thrusters' moment (N m, world)")
+    ax[2].set_xlabel("t (s)")
+    ax[2].legend(loc="best", fontsize=7, ncol=3)
+    ax[0].set_title(title or "Thrusters")
+    return _finish(fig, path)
+
+
+# ----------------------------------------------------------------------------- animation
+
+
+def _rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    from .hrom_control import rotation_zyx
+
+    return rotation_zyx([roll, pitch, yaw])
+
+
+def animate(
+    log: dict,
+    params: HuskyParams,
+    slope: float,
+    path: Path,
+    fps: float = 10.0,
+    size: tuple[int, int] = (480, 400),
+    thrust_scale: float = 0.01,
+) -> Path:
+    """GIF: side view (world x-z, the slope inclined) and top view (slope frame x-y) of the
+    body, legs (bold: stance), feet and thrust vectors (``thrust_scale`` m per N), at ``fps``
+    frames per second of simulated time."""
+    from PIL import Image, ImageDraw
+
+    from .hrom_control import slope_rotation
+
+    t = log["t"]
+    if len(t) == 0:
+        raise ValueError("animate: empty log")
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.01
+    stride = max(1, int(round(1.0 / (fps * dt))))
+    rows = range(0, len(t), stride)
+    w, h = size
+    side_h = int(h * 0.68)
+    scale = side_h / 1.4  # px per m: 1.4 m of world in the side view
+    r_ws = slope_rotation(slope)
+    box = np.array([[sx * 0.175, sy * 0.15, sz * 0.06] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    hips, thrusters = params.hip_offsets, params.thruster_offsets
+    frames = []
+    for k in rows:
+        img = Image.new("P", (w, h), 0)
+        img.putpalette(
+            [
+                255,
+                255,
+                255,
+                40,
+                40,
+                40,
+                150,
+                150,
+                150,
+                200,
+                60,
+                60,
+                60,
+                110,
+                200,
+                230,
+                140,
+                30,
+                90,
+                170,
+                90,
+                210,
+                210,
+                210,
+            ]
+            + [0] * (256 * 3 - 24)
+        )
+        draw = ImageDraw.Draw(img)
+        p_b = np.array([log["p_x"][k], log["p_y"][k], log["p_z"][k]])
+        r = _rotation(log["roll"][k], log["pitch"][k], log["yaw"][k])
+        cx, cz = p_b[0], p_b[2]
+
+        def side(pt: np.ndarray) -> tuple[float, float]:
+            return (w / 2 + (pt[0] - cx) * scale, side_h * 0.55 - (pt[2] - cz) * scale)
+
+        # slope surface (S-z = 0): a long line through the projection of the COM
+        s_x = (r_ws.T @ p_b)[0]
+        a, b = r_ws @ [s_x - 3.0, 0, 0], r_ws @ [s_x + 3.0, 0, 0]
+        draw.line([side(a), side(b)], fill=2, width=2)
+        # body: convex hull of the box corners in x-z
+        corners = [side(p_b + r @ c) for c in box]
+        hull = _hull(corners)
+        draw.polygon(hull, fill=7, outline=1)
+        # legs and feet
+        for i, leg in enumerate(LEGS):
+            hip = p_b + r @ hips[i]
+            foot = np.array([log[f"foot_{leg}_x"][k], log[f"foot_{leg}_y"][k], log[f"foot_{leg}_z"][k]])
+            stance = log[f"contact_{leg}"][k] > 0
+            color = 3 if leg in ("FR", "HR") else 4
+            draw.line([side(hip), side(foot)], fill=color, width=3 if stance else 1)
+            fx, fy = side(foot)
+            rad = 4 if stance else 2
+            draw.ellipse([fx - rad, fy - rad, fx + rad, fy + rad], fill=color)
+        # thrust vectors
+        for i, leg in enumerate(LEGS):
+            base = p_b + r @ thrusters[i]
+            f = np.array([log[f"thrust_{leg}_x"][k], log[f"thrust_{leg}_y"][k], log[f"thrust_{leg}_z"][k]])
+            tip = base + thrust_scale * f
+            draw.line([side(base), side(tip)], fill=5, width=2)
+            tx, ty = side(tip)
+            draw.ellipse([tx - 2, ty - 2, tx + 2, ty + 2], fill=5)
+        # top view (slope frame): feet and the body outline, x right, y up
+        top0 = side_h + 4
+        draw.line([(0, top0 - 2), (w, top0 - 2)], fill=2)
+        s_com = r_ws.T @ p_b
+        tscale = (h - top0) / 0.5
+
+        def top(pt_w: np.ndarray) -> tuple[float, float]:
+            s = r_ws.T @ pt_w
+            return (w / 2 + (s[0] - s_com[0]) * tscale, top0 + (h - top0) / 2 - s[1] * tscale)
+
+        draw.polygon(_hull([top(p_b + r @ c) for c in box]), fill=7, outline=1)
+        for i, leg in enumerate(LEGS):
+            foot = np.array([log[f"foot_{leg}_x"][k], log[f"foot_{leg}_y"][k], log[f"foot_{leg}_z"][k]])
+            stance = log[f"contact_{leg}"][k] > 0
+            color = 3 if leg in ("FR", "HR") else 4
+            draw.line([top(p_b + r @ hips[i]), top(foot)], fill=color, width=2 if stance else 1)
+            fx, fy = top(foot)
+            rad = 4 if stance else 2
+            draw.ellipse([fx - rad, fy - rad, fx + rad, fy + rad], fill=color if stance else 2)
+        cop = r_ws @ [log["x_cop"][k], 0.0, 0.0]
+        qx, qy = top(cop)
+        draw.line([(qx - 5, qy), (qx + 5, qy)], fill=1)
+        draw.line([(qx, qy - 5), (qx, qy + 5)], fill=1)
+        sat = " SAT" if log["thrust_saturated"][k] > 0 else ""
+        draw.text((6, 4), f"t = {t[k]:5.2f} s  slope {math.degrees(slope):.0f} deg{sat}", fill=1)
+        draw.text((6, 16), "side view (world x-z); top view (slope x-y); orange: thrust", fill=1)
+        frames.append(img)
+    frames[0].save(
+        path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0, optimize=False
+    )
+    return path
+
+
+def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Convex hull (monotone chain) of 2D points."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+# ----------------------------------------------------------------------------- sweep
+
+
+def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
+    """Feasibility map of a sweep: outcome and binding constraint per (slope, mu), and the
+    thrust each climb needs against the limit."""
+    plt = _plt()
+    slopes = sorted({r["slope_deg"] for r in rows})
+    mus = sorted({r["mu"] for r in rows})
+    need = np.full((len(mus), len(slopes)), np.nan)
+    ok = np.zeros((len(mus), len(slopes)))
+    labels = {}
+    for r in rows:
+        i, j = mus.index(r["mu"]), slopes.index(r["slope_deg"])
+        need[i, j] = r["thrust_needed_max_N"] / f_max
+        ok[i, j] = 1.0 if r["success"] else 0.0
+        labels[i, j] = "ok" if r["success"] else (r["binding"] or "?")
+    fig, ax = plt.subplots(2, 1, figsize=(max(6, 0.8 * len(slopes) + 2), 7))
+    ax[0].imshow(ok, origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+    for (i, j), text in labels.items():
+        ax[0].text(j, i, text.replace("_", "\n"), ha="center", va="center", fontsize=7)
+    ax[0].set_title("Climb outcome (green: success; else the constraint that binds first)")
+    im = ax[1].imshow(
+        need, origin="lower", cmap="viridis", aspect="auto", vmin=0, vmax=max(1.5, np.nanmax(need))
+    )
+    for i in range(len(mus)):
+        for j in range(len(slopes)):
+            if np.isfinite(need[i, j]):
+                ax[1].text(j, i, f"{need[i, j]:.2f}", ha="center", va="center", fontsize=7,
+                           color="w" if need[i, j] < 1 else "k")  # fmt: skip
+    ax[1].set_title(f"Largest thruster force needed / limit ({f_max:g} N)")
+    fig.colorbar(im, ax=ax[1], fraction=0.04)
+    for a in ax:
+        a.set_xticks(range(len(slopes)), [f"{s:g}" for s in slopes])
+        a.set_yticks(range(len(mus)), [f"{m:g}" for m in mus])
+        a.set_xlabel("slope (deg)")
+        a.set_ylabel("mu")
+    return _finish(fig, path)
