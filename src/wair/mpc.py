@@ -29,12 +29,12 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   point; for a stride s the remainder is then at most (s/2)(dlambda + grid/2)/(m y0), 0.17
   m/s^2 with the defaults (measured: the tracking is the same as re-linearising every step).
   As the model is a function of lambda_y,lin alone, the condensed QP of every grid point is
-  built once (at construction for horizons up to ``SMALL_HORIZON``, about 7 ms; else on first
+  built once (at construction for horizons up to ``SMALL_HORIZON``, about 4 ms; else on first
   use) and re-linearising costs a Hessian update in ProxSuite only. ``linearise_about="state"``
   linearises about the current state and last force instead, without a cache, and also
-  re-linearises when the COM has moved ``relinearise_dx`` (m) from the point (measured: four
-  times the rebuilds and slightly worse tracking). ``relinearise_dlambda=inf`` is the paper's
-  LTI model about the first point.
+  re-linearises when the COM has moved ``relinearise_dx`` (m) from the point (measured on the
+  paper's run: 65 rebuilds instead of 8, and 4.0 mm position RMSE instead of 2.9 mm).
+  ``relinearise_dlambda=inf`` is the paper's LTI model about the first point (3.1 mm).
 - Cost: Q = diag(q_position, q_velocity) on every predicted state X_1..X_N (no separate
   terminal weight); R = diag(r_lambda_x, r_lambda_y) on every input. The input term is
   measured from U_hold: lambda_y from 0 (as the paper: the optimizer takes the smallest normal
