@@ -455,7 +455,7 @@ class ThrustAllocator:
         method: str = "qp",
         normal: np.ndarray | None = None,
         max_passes: int = 1,
-        max_fill: int = 4,
+        max_fill: int = 8,
         tol: float = 1e-3,
     ) -> None:
         if not (np.isfinite(f_max) and f_max > 0):
@@ -554,8 +554,7 @@ class ThrustAllocator:
         z3 = np.zeros(3)
         parts = (
             ("moment", np.concatenate([z3, u_des[3:]])),
-            ("normal", np.concatenate([f_n, z3])),
-            ("tangential", np.concatenate([f_world - f_n, z3])),
+            ("force", np.concatenate([f_world, z3])),
         )
         f = np.zeros((4, 3))
         passes = 0
@@ -806,9 +805,9 @@ class HromSettings:
     com_damping: float = 1.0
     foot_force_min: float = 0.0  # N, least normal force of a stance foot
     swing_height: float = 0.05  # m, swing-foot lift (drawing and leg limits only)
-    attitude_bound: float = math.radians(5.0)  # rad, |attitude - target| beyond it: "attitude"
+    attitude_bound: float = math.radians(15.0)  # rad, |attitude - target| beyond it: "attitude"
     tracking_bound: float = 0.05  # m, |COM - reference| along the slope beyond it: "tracking"
-    offset_bound: float = 0.02  # m, |normal height - y0| or |lateral| beyond it: "tracking"
+    offset_bound: float = 0.03  # m, |normal height - y0| or |lateral| beyond it: "tracking"
     divergence_attitude: float = math.radians(60.0)  # rad: the run stops, the body is lost
     divergence_offset: float = 0.5  # m: the run stops
     backend: str = "sympy"

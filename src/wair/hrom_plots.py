@@ -18,19 +18,18 @@ from .params import LEGS, HuskyParams
 LEG_COLORS = {"FR": "tab:red", "HR": "tab:orange", "FL": "tab:blue", "HL": "tab:cyan"}
 
 
-def _plt():
-    import matplotlib
+def _subplots(rows: int, width: float = 8.0, height: float = 8.0):
+    """A figure on its own Agg canvas (pyplot's global state is not touched) and its axes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, 1, sharex=True)
 
 
 def _finish(fig, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _plt().close(fig)
     return path
 
 
@@ -47,29 +46,28 @@ def _shade(ax, t: np.ndarray, mask: np.ndarray, color: str = "tab:red", label: s
 # ----------------------------------------------------------------------------- run figures
 
 
-def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "") -> Path:
-    """VLIP prediction against the HROM's COM: position and velocity along the slope, errors."""
-    plt = _plt()
+def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "", y0: float = 0.4) -> Path:
+    """VLIP prediction against the HROM's COM: position and velocity along the slope (the VLIP
+    run of the same scenario and the reference), and the HROM's COM errors: against the VLIP
+    run, against the VLIP's one-step prediction, off the VLIP's height ``y0`` (m) and plane."""
     t = log["t"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, ax = _subplots(3)
     ax[0].plot(t, log["x_ref"], "k--", lw=1, label="reference")
     if vlip_log is not None:
-        ax[0].plot(vlip_log["t"], vlip_log["x_com"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run")
-    ax[0].plot(t, log["x_com"], color="tab:purple", lw=1.2, label="HROM")
+        ax[0].plot(vlip_log["t"], vlip_log["x"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run")
+    ax[0].plot(t, log["x"], color="tab:purple", lw=1.2, label="HROM")
     ax[0].step(t, log["x_cop"], where="post", color="0.6", lw=0.8, label="COP")
     ax[0].set_ylabel("x along slope (m)")
     ax[0].legend(loc="upper left", fontsize=8, ncol=2)
     ax[1].plot(t, log["xdot_ref"], "k--", lw=1, label="reference")
     if vlip_log is not None:
-        ax[1].plot(
-            vlip_log["t"], vlip_log["xdot_com"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run"
-        )
-    ax[1].plot(t, log["xdot_com"], color="tab:purple", lw=1.2, label="HROM")
+        ax[1].plot(vlip_log["t"], vlip_log["xdot"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run")
+    ax[1].plot(t, log["xdot"], color="tab:purple", lw=1.2, label="HROM")
     ax[1].set_ylabel("xdot along slope (m/s)")
     ax[1].legend(loc="upper left", fontsize=8)
     if vlip_log is not None:
-        vx = np.interp(t, vlip_log["t"], vlip_log["x_com"])
-        ax[2].plot(t, 1e3 * (log["x_com"] - vx), color="tab:purple", label="HROM - VLIP run, along slope")
+        vx = np.interp(t, vlip_log["t"], vlip_log["x"])
+        ax[2].plot(t, 1e3 * (log["x"] - vx), color="tab:purple", label="HROM - VLIP run, along slope")
     ax[2].plot(
         t, 1e3 * log["vlip_pred_error"], color="tab:green", lw=1, label="HROM - VLIP one-step prediction"
     )
@@ -87,9 +85,8 @@ def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "") -> P
 
 def plot_attitude(log: dict, bound: float, path: Path, title: str = "") -> Path:
     """Body attitude (paper's Euler angles), its error to the posture target, angular rates."""
-    plt = _plt()
     t = log["t"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, ax = _subplots(3)
     for name, color in (("roll", "tab:red"), ("pitch", "tab:green"), ("yaw", "tab:blue")):
         ax[0].plot(t, np.degrees(log[name]), color=color, label=name)
     slope_pitch = np.degrees(log["pitch"][0] - log["posture_pitch"][0] - log["att_y"][0])
@@ -115,9 +112,8 @@ def plot_attitude(log: dict, bound: float, path: Path, title: str = "") -> Path:
 
 def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
     """Per-foot forces (slope frame) and exact friction-cone margins."""
-    plt = _plt()
     t = log["t"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, ax = _subplots(3)
     for leg in LEGS:
         c = LEG_COLORS[leg]
         on = log[f"contact_{leg}"] > 0
@@ -141,9 +137,8 @@ def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
 
 def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Path:
     """Leg lengths and hip angles against their limits."""
-    plt = _plt()
     t = log["t"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, ax = _subplots(3)
     for leg in LEGS:
         c = LEG_COLORS[leg]
         stance = log[f"contact_{leg}"] > 0
@@ -170,9 +165,8 @@ def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Pa
 
 def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
     """Each thruster's force against the limit, what the task needs, the thrusters' wrench."""
-    plt = _plt()
     t = log["t"]
-    fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, ax = _subplots(3)
     for leg in LEGS:
         ax[0].plot(t, log[f"thrust_{leg}_norm"], color=LEG_COLORS[leg], label=f"thruster {leg}")
     ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed (min-norm)")
@@ -203,10 +197,25 @@ def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
 # ----------------------------------------------------------------------------- animation
 
 
-def _rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    from .hrom_control import rotation_zyx
+def _side(pt: np.ndarray, centre: tuple[float, float], view: tuple[int, int, float]) -> tuple[float, float]:
+    """Pixel of a world point in the side view (world x right, z up) centred on ``centre``."""
+    w, h, scale = view
+    return (w / 2 + (pt[0] - centre[0]) * scale, h * 0.55 - (pt[2] - centre[1]) * scale)
 
-    return rotation_zyx([roll, pitch, yaw])
+
+def _top(pt_w: np.ndarray, r_ws: np.ndarray, centre_x: float, view: tuple[int, int, int, float]):
+    """Pixel of a world point in the top view (slope frame x right, y up)."""
+    w, top0, height, scale = view
+    s = r_ws.T @ pt_w
+    return (w / 2 + (s[0] - centre_x) * scale, top0 + height / 2 - s[1] * scale)
+
+
+_PALETTE = [255, 255, 255, 40, 40, 40, 150, 150, 150, 200, 60, 60, 60, 110, 200, 230, 140, 30, 90, 170, 90]
+_PALETTE += [
+    210,
+    210,
+    210,
+]  # 0 white, 1 ink, 2 grey, 3 red (right legs), 4 blue (left), 5 orange, 6 green, 7 body
 
 
 def animate(
@@ -219,120 +228,67 @@ def animate(
     thrust_scale: float = 0.01,
 ) -> Path:
     """GIF: side view (world x-z, the slope inclined) and top view (slope frame x-y) of the
-    body, legs (bold: stance), feet and thrust vectors (``thrust_scale`` m per N), at ``fps``
-    frames per second of simulated time."""
+    body, legs (bold: stance; red: right legs, blue: left), feet and thrust vectors (orange,
+    ``thrust_scale`` m per N), at ``fps`` frames per second of simulated time (played in
+    real time)."""
     from PIL import Image, ImageDraw
 
-    from .hrom_control import slope_rotation
+    from .hrom_control import rotation_zyx, slope_rotation
 
     t = log["t"]
     if len(t) == 0:
         raise ValueError("animate: empty log")
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.01
     stride = max(1, int(round(1.0 / (fps * dt))))
-    rows = range(0, len(t), stride)
     w, h = size
     side_h = int(h * 0.68)
-    scale = side_h / 1.4  # px per m: 1.4 m of world in the side view
+    side_view = (w, side_h, side_h / 1.4)  # 1.4 m of world across the side view
+    top0 = side_h + 4
+    top_view = (w, top0, h - top0, (h - top0) / 0.5)
     r_ws = slope_rotation(slope)
     box = np.array([[sx * 0.175, sy * 0.15, sz * 0.06] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
     hips, thrusters = params.hip_offsets, params.thruster_offsets
+    palette = _PALETTE + [0] * (768 - len(_PALETTE))
     frames = []
-    for k in rows:
+    for k in range(0, len(t), stride):
         img = Image.new("P", (w, h), 0)
-        img.putpalette(
-            [
-                255,
-                255,
-                255,
-                40,
-                40,
-                40,
-                150,
-                150,
-                150,
-                200,
-                60,
-                60,
-                60,
-                110,
-                200,
-                230,
-                140,
-                30,
-                90,
-                170,
-                90,
-                210,
-                210,
-                210,
-            ]
-            + [0] * (256 * 3 - 24)
-        )
+        img.putpalette(palette)
         draw = ImageDraw.Draw(img)
         p_b = np.array([log["p_x"][k], log["p_y"][k], log["p_z"][k]])
-        r = _rotation(log["roll"][k], log["pitch"][k], log["yaw"][k])
-        cx, cz = p_b[0], p_b[2]
-
-        def side(pt: np.ndarray) -> tuple[float, float]:
-            return (w / 2 + (pt[0] - cx) * scale, side_h * 0.55 - (pt[2] - cz) * scale)
-
-        # slope surface (S-z = 0): a long line through the projection of the COM
+        r = rotation_zyx([log["roll"][k], log["pitch"][k], log["yaw"][k]])
+        centre = (p_b[0], p_b[2])
         s_x = (r_ws.T @ p_b)[0]
-        a, b = r_ws @ [s_x - 3.0, 0, 0], r_ws @ [s_x + 3.0, 0, 0]
-        draw.line([side(a), side(b)], fill=2, width=2)
-        # body: convex hull of the box corners in x-z
-        corners = [side(p_b + r @ c) for c in box]
-        hull = _hull(corners)
-        draw.polygon(hull, fill=7, outline=1)
-        # legs and feet
+        ends = [_side(r_ws @ [s_x + d, 0.0, 0.0], centre, side_view) for d in (-3.0, 3.0)]
+        draw.line(ends, fill=2, width=2)  # the slope surface
+        draw.polygon(_hull([_side(p_b + r @ c, centre, side_view) for c in box]), fill=7, outline=1)
+        top_body = _hull([_top(p_b + r @ c, r_ws, s_x, top_view) for c in box])
+        draw.line([(0, top0 - 2), (w, top0 - 2)], fill=2)
+        draw.polygon(top_body, fill=7, outline=1)
         for i, leg in enumerate(LEGS):
             hip = p_b + r @ hips[i]
             foot = np.array([log[f"foot_{leg}_x"][k], log[f"foot_{leg}_y"][k], log[f"foot_{leg}_z"][k]])
             stance = log[f"contact_{leg}"][k] > 0
             color = 3 if leg in ("FR", "HR") else 4
-            draw.line([side(hip), side(foot)], fill=color, width=3 if stance else 1)
-            fx, fy = side(foot)
             rad = 4 if stance else 2
-            draw.ellipse([fx - rad, fy - rad, fx + rad, fy + rad], fill=color)
-        # thrust vectors
-        for i, leg in enumerate(LEGS):
+            for a, b in (
+                (_side(hip, centre, side_view), _side(foot, centre, side_view)),
+                (_top(hip, r_ws, s_x, top_view), _top(foot, r_ws, s_x, top_view)),
+            ):
+                draw.line([a, b], fill=color, width=3 if stance else 1)
+                draw.ellipse([b[0] - rad, b[1] - rad, b[0] + rad, b[1] + rad], fill=color)
             base = p_b + r @ thrusters[i]
-            f = np.array([log[f"thrust_{leg}_x"][k], log[f"thrust_{leg}_y"][k], log[f"thrust_{leg}_z"][k]])
-            tip = base + thrust_scale * f
-            draw.line([side(base), side(tip)], fill=5, width=2)
-            tx, ty = side(tip)
-            draw.ellipse([tx - 2, ty - 2, tx + 2, ty + 2], fill=5)
-        # top view (slope frame): feet and the body outline, x right, y up
-        top0 = side_h + 4
-        draw.line([(0, top0 - 2), (w, top0 - 2)], fill=2)
-        s_com = r_ws.T @ p_b
-        tscale = (h - top0) / 0.5
-
-        def top(pt_w: np.ndarray) -> tuple[float, float]:
-            s = r_ws.T @ pt_w
-            return (w / 2 + (s[0] - s_com[0]) * tscale, top0 + (h - top0) / 2 - s[1] * tscale)
-
-        draw.polygon(_hull([top(p_b + r @ c) for c in box]), fill=7, outline=1)
-        for i, leg in enumerate(LEGS):
-            foot = np.array([log[f"foot_{leg}_x"][k], log[f"foot_{leg}_y"][k], log[f"foot_{leg}_z"][k]])
-            stance = log[f"contact_{leg}"][k] > 0
-            color = 3 if leg in ("FR", "HR") else 4
-            draw.line([top(p_b + r @ hips[i]), top(foot)], fill=color, width=2 if stance else 1)
-            fx, fy = top(foot)
-            rad = 4 if stance else 2
-            draw.ellipse([fx - rad, fy - rad, fx + rad, fy + rad], fill=color if stance else 2)
-        cop = r_ws @ [log["x_cop"][k], 0.0, 0.0]
-        qx, qy = top(cop)
+            force = np.array([log[f"thrust_{leg}_{a}"][k] for a in "xyz"])
+            a, b = _side(base, centre, side_view), _side(base + thrust_scale * force, centre, side_view)
+            draw.line([a, b], fill=5, width=2)
+            draw.ellipse([b[0] - 2, b[1] - 2, b[0] + 2, b[1] + 2], fill=5)
+        qx, qy = _top(r_ws @ [log["x_cop"][k], 0.0, 0.0], r_ws, s_x, top_view)
         draw.line([(qx - 5, qy), (qx + 5, qy)], fill=1)
         draw.line([(qx, qy - 5), (qx, qy + 5)], fill=1)
-        sat = " SAT" if log["thrust_saturated"][k] > 0 else ""
-        draw.text((6, 4), f"t = {t[k]:5.2f} s  slope {math.degrees(slope):.0f} deg{sat}", fill=1)
-        draw.text((6, 16), "side view (world x-z); top view (slope x-y); orange: thrust", fill=1)
+        sat = "  THRUST SATURATED" if log["thrust_saturated"][k] > 0 else ""
+        draw.text((6, 4), f"t = {t[k]:5.2f} s   slope {math.degrees(slope):.0f} deg{sat}", fill=1)
+        draw.text((6, 16), "side: world x-z; below: top view (slope x-y), + the COP", fill=1)
         frames.append(img)
-    frames[0].save(
-        path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0, optimize=False
-    )
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
     return path
 
 
@@ -363,7 +319,6 @@ def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
 def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
     """Feasibility map of a sweep: outcome and binding constraint per (slope, mu), and the
     thrust each climb needs against the limit."""
-    plt = _plt()
     slopes = sorted({r["slope_deg"] for r in rows})
     mus = sorted({r["mu"] for r in rows})
     need = np.full((len(mus), len(slopes)), np.nan)
@@ -374,7 +329,7 @@ def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
         need[i, j] = r["thrust_needed_max_N"] / f_max
         ok[i, j] = 1.0 if r["success"] else 0.0
         labels[i, j] = "ok" if r["success"] else (r["binding"] or "?")
-    fig, ax = plt.subplots(2, 1, figsize=(max(6, 0.8 * len(slopes) + 2), 7))
+    fig, ax = _subplots(2, max(6.0, 0.8 * len(slopes) + 2), 7.0)
     ax[0].imshow(ok, origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
     for (i, j), text in labels.items():
         ax[0].text(j, i, text.replace("_", "\n"), ha="center", va="center", fontsize=7)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -546,3 +547,441 @@ def _vlip_predict(vlip, x: np.ndarray, u0: np.ndarray, x_cop: float, h: float) -
     k3 = f(x + 0.5 * h * k2, u0, x_cop)
     k4 = f(x + h * k3, u0, x_cop)
     return x + h / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+# ============================================================================= runs, outputs, sweep
+
+#: The figures ``simulate_hrom`` writes beside the VLIP run's (``wair.plots.FIGURES``).
+HROM_FIGURES = (
+    "hrom_com.png",
+    "hrom_attitude.png",
+    "hrom_feet.png",
+    "hrom_legs.png",
+    "hrom_thrust.png",
+    "hrom_animation.gif",
+)
+#: Constraints whose violation fails a climb; "thrust" (saturation) is reported on its own.
+FAILING = ("mpc", "friction", "leg_length", "hip_angle", "attitude", "tracking")
+_TEXT = ("status", "fallback")
+
+
+@dataclass
+class HromRun:
+    """A finished HROM run: the scenario, the settings, the log (column -> array), the summary
+    (JSON-ready), the loop's result and the VLIP run of the same scenario (``wair.simulate``)."""
+
+    scenario: object
+    settings: HromSettings
+    log: dict[str, np.ndarray]
+    summary: dict
+    loop: LoopResult
+    vlip: object | None = None
+
+    def write_log(self, path) -> Path:
+        """All columns of the log as CSV (full float precision)."""
+        path = Path(path)
+        names = list(self.log)
+        cols = [self.log[c] for c in names]
+        with path.open("w", encoding="utf-8", newline="\n") as f:
+            f.write(",".join(names) + "\n")
+            for row in zip(*cols, strict=True):
+                f.write(",".join(_cell(v) for v in row) + "\n")
+        return path
+
+    def write_summary(self, path) -> Path:
+        import json
+
+        path = Path(path)
+        path.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+        return path
+
+
+def _cell(v) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    v = float(v)
+    return "" if math.isnan(v) else repr(v)
+
+
+def _stats(a: np.ndarray) -> dict:
+    a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {"mean": None, "median": None, "p99": None, "max": None}
+    return {
+        "mean": float(a.mean()),
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
+
+
+def _finite(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def run_hrom(scenario=None, settings: HromSettings | None = None, progress=None, compare_vlip: bool = True):
+    """Run ``scenario`` (``wair.simulate.Scenario``, default the paper's) on the HROM.
+
+    Returns an ``HromRun``. Raises ValueError on invalid inputs (``Scenario.validate``) before
+    doing anything; never on a run that fails physically: a body that is lost (attitude beyond
+    ``divergence_attitude`` or COM ``divergence_offset`` off the VLIP's plane, or a non-finite
+    state) stops the run, and the summary names the constraint that bound first. With
+    ``compare_vlip`` the VLIP run of the same scenario is made too, for the comparison.
+    """
+    from .simulate import Scenario, simulate, summarise
+
+    scenario = Scenario() if scenario is None else scenario
+    scenario.validate()
+    settings = HromSettings() if settings is None else settings
+    loop = closed_loop(scenario, settings, progress)
+    vlip_run = simulate(scenario) if compare_vlip else None
+    log = loop.log
+    params = scenario.husky_params()
+    n = len(log["t"])
+    if n == 0:
+        raise RuntimeError("run_hrom: no step was taken")
+    summary = summarise(scenario, log, params, loop.wall_time_s, scenario.dt / scenario.substeps)
+    summary["plant"] = "hrom"
+    summary["realtime_factor"] = float(n * scenario.dt / loop.wall_time_s)
+    summary["hrom"] = hrom_summary(scenario, settings, loop, params, vlip_run.log if vlip_run else None)
+    return HromRun(scenario, settings, log, summary, loop, vlip_run)
+
+
+def hrom_summary(
+    scenario, settings: HromSettings, loop: LoopResult, params: HuskyParams, vlip_log=None
+) -> dict:
+    """The HROM part of a run's summary (JSON-ready; SI units, angles in degrees)."""
+    from dataclasses import asdict
+
+    log = loop.log
+    t = log["t"]
+    n_planned = scenario.steps
+    completed = loop.diverged is None and len(t) == n_planned
+    y0 = params.vlip_height
+    att = np.sqrt(log["att_x"] ** 2 + log["att_y"] ** 2 + log["att_z"] ** 2)
+    cones = np.column_stack([log[f"cone_margin_{leg}"] for leg in LEGS])
+    normals = np.column_stack([log[f"f_{leg}_z"] for leg in LEGS])
+    tangential = np.column_stack([np.hypot(log[f"f_{leg}_x"], log[f"f_{leg}_y"]) for leg in LEGS])
+    contact = np.column_stack([log[f"contact_{leg}"] for leg in LEGS]) > 0
+    use = np.where(contact, tangential / np.maximum(scenario.mu * normals, 1e-300), np.nan)
+    lengths = np.column_stack([log[f"l_{leg}"] for leg in LEGS])
+    angles = np.column_stack(
+        [np.maximum(np.abs(log[f"phi_{leg}"]), np.abs(log[f"gamma_{leg}"])) for leg in LEGS]
+    )
+    norms = np.column_stack([log[f"thrust_{leg}_norm"] for leg in LEGS])
+    totals = np.linalg.norm(
+        sum(np.column_stack([log[f"thrust_{leg}_{a}"] for a in "xyz"]) for leg in LEGS), axis=1
+    )
+    f_max = params.thruster_max_thrust
+    x_err = log["x"] - log["x_ref"]
+    normal_off = log["com_s_z"] - y0
+    lateral_off = log["com_s_y"]
+    if vlip_log is not None:
+        k = min(len(t), len(vlip_log["t"]))
+        vs_vlip = log["x"][:k] - vlip_log["x"][:k]
+        vs_vlip_max, vs_vlip_rms = float(np.abs(vs_vlip).max()), float(np.sqrt(np.mean(vs_vlip**2)))
+    else:
+        vs_vlip_max = vs_vlip_rms = None
+    pred = log["vlip_pred_error"]
+    firsts = {k: v for k, v in loop.first_violation.items() if v is not None}
+    binding = min(firsts, key=lambda k: (firsts[k], CONSTRAINTS.index(k))) if firsts else None
+    failing = [k for k in FAILING if loop.violations[k] > 0]
+    # Normalised margins (1 = far from the limit, 0 = at it, < 0 = beyond), worst over the run.
+    a_max = params.hip_angle_max
+    margins = {
+        "friction": float(np.nanmin(cones / np.maximum(scenario.mu * normals, 1e-9)))
+        if contact.any()
+        else None,
+        "thrust": float(1.0 - np.max(log["thrust_needed_max"]) / f_max),
+        "leg_length": float(
+            min(
+                np.min(lengths - params.leg_length_min),
+                np.min(params.leg_length_max - lengths),
+            )
+            / (params.leg_length_max - params.leg_length_min)
+        ),
+        "hip_angle": float(1.0 - np.max(angles) / a_max),
+        "attitude": float(1.0 - np.max(att) / settings.attitude_bound),
+        "tracking": float(
+            1.0
+            - max(
+                np.max(np.abs(x_err)) / settings.tracking_bound,
+                np.max(np.abs(normal_off)) / settings.offset_bound,
+                np.max(np.abs(lateral_off)) / settings.offset_bound,
+            )
+        ),
+    }
+    present = {k: v for k, v in margins.items() if v is not None}
+    limiting = min(present, key=present.get) if present else None
+    posture = np.degrees(log["posture_pitch"])
+    wall = loop.wall_time_s
+    sim_time = len(t) * scenario.dt
+    setting_dict = {k: (float(v) if isinstance(v, float) else v) for k, v in asdict(settings).items()}
+    return {
+        "settings": setting_dict,
+        "completed": bool(completed),
+        "stopped_at_s": None if loop.diverged is None else float(loop.diverged),
+        "stop_reason": loop.diverged_reason or None,
+        "success": bool(completed and not failing),
+        "thrust_feasible": bool(loop.violations["thrust"] == 0),
+        "binding": binding,
+        "binding_time_s": None if binding is None else float(firsts[binding]),
+        "failed_constraints": failing,
+        "first_violation_s": {k: (None if v is None else float(v)) for k, v in loop.first_violation.items()},
+        "violation_steps": dict(loop.violations),
+        "normalised_margins": margins,
+        "limiting": limiting,
+        "gait_steps": int(loop.steps),
+        "attitude": {
+            "bound_deg": math.degrees(settings.attitude_bound),
+            "max_error_deg": float(np.degrees(att.max())),
+            "rms_error_deg": float(np.degrees(np.sqrt(np.mean(att**2)))),
+            "posture_pitch_deg": {
+                "min": float(posture.min()),
+                "max": float(posture.max()),
+                "mean": float(posture.mean()),
+            },
+            "body_pitch_deg": {
+                "min": float(np.degrees(log["pitch"].min())),
+                "max": float(np.degrees(log["pitch"].max())),
+            },
+            "max_roll_deg": float(np.degrees(np.abs(log["roll"]).max())),
+            "max_angular_velocity_rad_s": float(
+                np.sqrt(log["omega_x"] ** 2 + log["omega_y"] ** 2 + log["omega_z"] ** 2).max()
+            ),
+        },
+        "legs": {
+            "length_range_m": [float(lengths.min()), float(lengths.max())],
+            "length_limits_m": [params.leg_length_min, params.leg_length_max],
+            "max_hip_angle_deg": float(np.degrees(angles.max())),
+            "hip_angle_limit_deg": math.degrees(a_max),
+            "violation_steps": int(loop.violations["leg_length"] + loop.violations["hip_angle"]),
+            "length_violation_steps": int(loop.violations["leg_length"]),
+            "angle_violation_steps": int(loop.violations["hip_angle"]),
+        },
+        "feet": {
+            "mu": scenario.mu,
+            "cone_violation_steps": int(loop.violations["friction"]),
+            "min_cone_margin_N": _finite(np.nanmin(cones)),
+            "max_friction_use": _finite(np.nanmax(use)),
+            "min_normal_force_N": _finite(np.nanmin(np.where(contact, normals, np.nan))),
+            "distribution_max_residual": float(np.max(log["dist_residual"])),
+            "distribution_time_us": _stats(log["dist_solve_us"]),
+        },
+        "thrust": {
+            "limit_per_thruster_N": f_max,
+            "max_per_thruster_N": float(norms.max()),
+            "needed_max_N": float(np.max(log["thrust_needed_max"])),
+            "needed_median_N": float(np.median(log["thrust_needed_max"])),
+            "needed_over_limit": float(np.max(log["thrust_needed_max"]) / f_max),
+            "saturated_steps": int(loop.violations["thrust"]),
+            "saturated_fraction": float(loop.violations["thrust"] / max(len(t), 1)),
+            "max_total_N": float(totals.max()),
+            "max_wrench_residual": float(np.max(log["alloc_residual"])),
+            "allocation_time_us": _stats(log["alloc_solve_us"]),
+        },
+        "com": {
+            "tracking_max_abs_m": float(np.abs(x_err).max()),
+            "tracking_bound_m": settings.tracking_bound,
+            "vs_vlip_run_max_abs_m": vs_vlip_max,
+            "vs_vlip_run_rms_m": vs_vlip_rms,
+            "vlip_one_step_prediction_max_abs_m": _finite(np.nanmax(np.abs(pred)))
+            if np.isfinite(pred).any()
+            else None,
+            "normal_offset_max_abs_m": float(np.abs(normal_off).max()),
+            "lateral_offset_max_abs_m": float(np.abs(lateral_off).max()),
+            "offset_bound_m": settings.offset_bound,
+        },
+        "timings_s": {k: float(v) for k, v in loop.timings.items()},
+        "simulated_s": float(sim_time),
+        "wall_time_s": float(wall),
+        "realtime_factor": float(sim_time / wall),
+    }
+
+
+def simulate_hrom(scenario=None, out_dir=None, progress=None, *, figures: bool = True, settings=None):
+    """``wair simulate --plant hrom``: run ``scenario`` on the HROM and write its outputs.
+
+    Returns ``(log, summary)``. With ``out_dir`` (created if missing) it writes ``log.csv``
+    (the VLIP run's columns, ``wair.simulate.LOG_COLUMNS``, for the HROM's COM, then
+    ``hrom_columns()``; units in ``COLUMN_DOC``), ``summary.json`` (the VLIP run's fields for
+    the HROM run plus ``"hrom"``, see ``hrom_summary``), ``vlip_log.csv`` (the VLIP run of the
+    same scenario, the prediction it is compared with) and, with ``figures``, the VLIP run's
+    figures (``wair.plots.FIGURES``, drawn from the HROM's COM) and ``HROM_FIGURES``.
+    ``progress(done, total)`` is called during the run and the figures.
+    """
+    run = run_hrom(scenario, settings, _scaled(progress, 0.0, 0.8) if progress else None)
+    if out_dir is not None:
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        run.write_log(out / "log.csv")
+        run.write_summary(out / "summary.json")
+        if run.vlip is not None:
+            run.vlip.write_log(out / "vlip_log.csv")
+        if figures:
+            write_figures(run, out, _scaled(progress, 0.8, 1.0) if progress else None)
+    if progress is not None:
+        progress(100, 100)
+    return run.log, run.summary
+
+
+def _scaled(progress, lo: float, hi: float):
+    """A progress(done, total) that maps a sub-task onto [lo, hi] of a 0-100 bar."""
+
+    def report(done: int, total: int) -> None:
+        progress(int(round(100 * (lo + (hi - lo) * done / max(total, 1)))), 100)
+
+    return report
+
+
+def write_figures(run: HromRun, out_dir, progress=None) -> list[Path]:
+    """The VLIP run's figures (from the HROM's log) and ``HROM_FIGURES`` into ``out_dir``."""
+    from . import hrom_plots
+    from . import plots as vlip_plots
+    from .simulate import Run
+
+    out = Path(out_dir)
+    params = run.scenario.husky_params()
+    alpha = math.radians(run.scenario.slope_deg)
+    title = f"HROM, slope {run.scenario.slope_deg:g} deg, mu {run.scenario.mu:g}"
+    vlip_log = run.vlip.log if run.vlip is not None else None
+    jobs = [
+        lambda: vlip_plots.write_figures(Run(run.scenario, run.log, run.summary), out),
+        lambda: hrom_plots.plot_com(
+            run.log,
+            vlip_log,
+            out / "hrom_com.png",
+            title + ": COM, VLIP prediction vs HROM",
+            params.vlip_height,
+        ),
+        lambda: hrom_plots.plot_attitude(
+            run.log, run.settings.attitude_bound, out / "hrom_attitude.png", title
+        ),
+        lambda: hrom_plots.plot_feet(run.log, run.scenario.mu, out / "hrom_feet.png", title),
+        lambda: hrom_plots.plot_legs(run.log, params, out / "hrom_legs.png", title),
+        lambda: hrom_plots.plot_thrust(run.log, params.thruster_max_thrust, out / "hrom_thrust.png", title),
+        lambda: hrom_plots.animate(run.log, params, alpha, out / "hrom_animation.gif"),
+    ]
+    paths: list[Path] = []
+    for i, job in enumerate(jobs):
+        result = job()
+        paths += result if isinstance(result, list) else [result]
+        if progress is not None:
+            progress(i + 1, len(jobs))
+    return paths
+
+
+def _sweep_one(fields: dict, settings: dict) -> dict:
+    from .simulate import Scenario
+
+    return run_hrom(Scenario(**fields), HromSettings(**settings), compare_vlip=False).summary
+
+
+def sweep_hrom(
+    scenarios, out_dir=None, progress=None, *, jobs: int | None = None, settings=None
+) -> list[dict]:
+    """``wair sweep --plant hrom``: run each scenario on the HROM (in parallel processes) and
+    write the feasibility map.
+
+    Returns the summaries, in the order of ``scenarios`` (the CLI tabulates them like the VLIP
+    sweep's). With ``out_dir`` it also writes ``hrom_feasibility.csv`` (one row per scenario:
+    slope, mu, success, thrust-feasible, the binding constraint and when it bound, the
+    limiting constraint, the thrust needed against the limit, the worst attitude error, leg
+    and cone margins), ``hrom_feasibility.json`` and ``hrom_feasibility.png``.
+    """
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from dataclasses import asdict
+    from multiprocessing import get_context
+
+    scenarios = list(scenarios)
+    for s in scenarios:
+        s.validate()
+    settings = HromSettings() if settings is None else settings
+    jobs = jobs or os.cpu_count() or 1
+    summaries: list[dict | None] = [None] * len(scenarios)
+    if jobs == 1 or len(scenarios) == 1:
+        for i, s in enumerate(scenarios):
+            summaries[i] = run_hrom(s, settings, compare_vlip=False).summary
+            if progress is not None:
+                progress(i + 1, len(scenarios))
+    else:
+        with ProcessPoolExecutor(
+            max_workers=min(jobs, len(scenarios)), mp_context=get_context("spawn")
+        ) as pool:
+            futures = {
+                pool.submit(_sweep_one, asdict(s), asdict(settings)): i for i, s in enumerate(scenarios)
+            }
+            for done, fut in enumerate(as_completed(futures), 1):
+                summaries[futures[fut]] = fut.result()
+                if progress is not None:
+                    progress(done, len(scenarios))
+    if out_dir is not None:
+        write_feasibility(summaries, Path(out_dir))
+    return summaries  # type: ignore[return-value]
+
+
+#: Columns of ``hrom_feasibility.csv``.
+FEASIBILITY_COLUMNS = (
+    "slope_deg", "mu", "success", "thrust_feasible", "binding", "binding_time_s", "limiting",
+    "failed_constraints", "completed", "stopped_at_s", "thrust_needed_max_N", "thrust_limit_N",
+    "thrust_needed_over_limit", "thrust_saturated_fraction", "attitude_max_error_deg",
+    "max_hip_angle_deg", "leg_length_min_m", "leg_length_max_m", "min_cone_margin_N",
+    "max_friction_use", "tracking_max_abs_m", "normal_offset_max_abs_m", "realtime_factor",
+)  # fmt: skip
+
+
+def feasibility_row(summary: dict) -> dict:
+    """One row of the feasibility map from a run's summary."""
+    h = summary["hrom"]
+    return {
+        "slope_deg": summary["inputs"]["slope_deg"],
+        "mu": summary["inputs"]["mu"],
+        "success": h["success"],
+        "thrust_feasible": h["thrust_feasible"],
+        "binding": h["binding"],
+        "binding_time_s": h["binding_time_s"],
+        "limiting": h["limiting"],
+        "failed_constraints": " ".join(h["failed_constraints"]),
+        "completed": h["completed"],
+        "stopped_at_s": h["stopped_at_s"],
+        "thrust_needed_max_N": h["thrust"]["needed_max_N"],
+        "thrust_limit_N": h["thrust"]["limit_per_thruster_N"],
+        "thrust_needed_over_limit": h["thrust"]["needed_over_limit"],
+        "thrust_saturated_fraction": h["thrust"]["saturated_fraction"],
+        "attitude_max_error_deg": h["attitude"]["max_error_deg"],
+        "max_hip_angle_deg": h["legs"]["max_hip_angle_deg"],
+        "leg_length_min_m": h["legs"]["length_range_m"][0],
+        "leg_length_max_m": h["legs"]["length_range_m"][1],
+        "min_cone_margin_N": h["feet"]["min_cone_margin_N"],
+        "max_friction_use": h["feet"]["max_friction_use"],
+        "tracking_max_abs_m": h["com"]["tracking_max_abs_m"],
+        "normal_offset_max_abs_m": h["com"]["normal_offset_max_abs_m"],
+        "realtime_factor": h["realtime_factor"],
+    }
+
+
+def write_feasibility(summaries: list[dict], out_dir: Path) -> list[Path]:
+    """``hrom_feasibility.csv``, ``.json`` and ``.png`` of a sweep's summaries."""
+    import csv
+    import json
+
+    from .hrom_plots import plot_feasibility
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = [feasibility_row(s) for s in summaries]
+    csv_path = out_dir / "hrom_feasibility.csv"
+    with csv_path.open("w", encoding="utf-8", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=FEASIBILITY_COLUMNS, lineterminator="\n")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r[k] is None else r[k]) for k in FEASIBILITY_COLUMNS})
+    json_path = out_dir / "hrom_feasibility.json"
+    json_path.write_text(json.dumps(rows, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    f_max = summaries[0]["hrom"]["thrust"]["limit_per_thruster_N"] if summaries else 20.0
+    png = plot_feasibility(rows, f_max, out_dir / "hrom_feasibility.png")
+    return [csv_path, json_path, png]
