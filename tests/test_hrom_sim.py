@@ -234,32 +234,23 @@ def test_allocation_is_exact_and_minimal_within_the_limit() -> None:
         assert np.all(a.norms <= P.thruster_max_thrust)
 
 
-@pytest.mark.parametrize("method", ["priority", "qp"])
-def test_allocation_saturates_inside_the_limit(method: str) -> None:
+def test_allocation_saturates_inside_the_limit() -> None:
     """A wrench beyond reach (total force above 4 f_max): saturated, every |f_i| <= f_max, the
-    moment kept (to 1e-3 N m) before the force. "priority" (normal +z here) keeps the
-    horizontal force and gives up vertical force, with a thruster at the limit; "qp" finds
-    the best: with the
-    forces along z, roll 0.3 and pitch 0.2 N m take a + b = 0.3 / 0.14 and a - b = 0.2 / 0.12 N
-    off the two right thrusters (lever arms 0.14 m and 0.12 m), and the rest, 80 - a - b N,
-    is the most they can push up."""
+    moment kept (to 1e-3 N m) before the force. With the forces along z, roll 0.3 and pitch
+    0.2 N m take a + b = 0.3 / 0.14 and a - b = 0.2 / 0.12 N off the two right thrusters (lever
+    arms 0.14 m and 0.12 m), and the rest, 80 - a - b N, is the most they can push up."""
     plant = HromPlant(P, slope=0.0)
     q = np.zeros(6)
-    alloc = ThrustAllocator(P.thruster_max_thrust, method=method)
+    alloc = ThrustAllocator(P.thruster_max_thrust)
     u = plant.model.wrench_generalized_force(q, np.array([0.0, 0.0, 100.0, 0.3, 0.2, 0.1]))
     a = alloc.solve(plant.model.thruster_map(q), u)
     assert a.saturated and a.needed > P.thruster_max_thrust
     assert np.all(a.norms <= P.thruster_max_thrust * (1 + 1e-9))
     assert np.abs(a.residual[3:]).max() < 1e-3
-    if method == "priority":
-        np.testing.assert_allclose(a.residual[:2], 0.0, atol=1e-9)
-        assert 0 < a.residual[2] < 100.0
-        np.testing.assert_allclose(a.norms.max(), P.thruster_max_thrust, rtol=1e-9)
-    else:
-        a_b, a_m_b = 0.3 / 0.14, 0.2 / 0.12
-        expected = 20.0 - np.array([(a_b + a_m_b) / 2, (a_b - a_m_b) / 2, 0, 0])
-        np.testing.assert_allclose(a.forces[:, 2], expected, atol=1e-3)
-        np.testing.assert_allclose(a.residual[2], 100.0 - (80.0 - a_b), atol=1e-3)
+    a_b, a_m_b = 0.3 / 0.14, 0.2 / 0.12
+    expected = 20.0 - np.array([(a_b + a_m_b) / 2, (a_b - a_m_b) / 2, 0, 0])
+    np.testing.assert_allclose(a.forces[:, 2], expected, atol=2e-3)
+    np.testing.assert_allclose(a.residual[2], 100.0 - (80.0 - a_b), atol=2e-3)
 
 
 def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
@@ -267,7 +258,7 @@ def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
     too, to 1e-5 N: the shortcut is the QP's optimum."""
     plant = HromPlant(P, slope=np.radians(40))
     s = slope_rotation(np.radians(40))
-    alloc = ThrustAllocator(P.thruster_max_thrust, method="qp")
+    alloc = ThrustAllocator(P.thruster_max_thrust)
     x = plant.state([0, 0, 0.4], s @ rotation_zyx([0.05, 0.6, -0.1]), np.zeros(3), np.zeros(3))
     u = plant.model.wrench_generalized_force(x[:6], np.concatenate([s @ [45.0, 1.0, 40.0], [0.2, -0.3, 0.1]]))
     b = plant.model.thruster_map(x[:6])

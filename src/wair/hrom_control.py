@@ -417,57 +417,29 @@ class ThrustAllocator:
     1. The minimum-norm allocation ``f = B' (B B')^-1 u`` (thrust shared as evenly as the
        wrench allows) in closed form. If every |f_i| <= f_max it is the answer: exact, and
        the optimum of the QP below.
-    2. Otherwise, ``method="priority"`` (default): a strict priority, in closed form. The
-       wrench is split into three parts: the moment, the force across ``normal`` (the slope
-       normal: along the slope and lateral) and the force along ``normal``. They are added
-       in that order, each by the spare-capacity-weighted minimum-norm allocation
-       ``W B' (B W B')^-1`` (W: each thruster's f_max^2 - |f_i|^2, so thrusters at their limit
-       take almost nothing) scaled by the largest s in [0, 1] that keeps every
-       |f_i| <= f_max (a quadratic per thruster); what is left of the part is re-weighted and
-       added again, ``max_fill`` times at most, and the first part that does not fit whole is
-       the last one added. Each addition realises its share of the wrench exactly. So the attitude is kept
-       first, then the COM's motion in the slope's plane (what the VLIP tracks), and what
-       gives way is the thrust across the slope, which the COM-height PD, the legs' length
-       and the ground's normal force absorb: at the thrust limit the COM drops by
-       (shortfall / (m w^2)), about 1 mm per N with the default ``com_frequency``. Tens of
-       microseconds.
-       ``method="qp"``: a QP on ProxSuite in f and elastic slacks
-       s+, s- >= 0 of the six equalities ``B f + s+ - s- = u``, cost
-       ``|f|^2 / 2 + rho . (s+ + s-)``: an exact (L1) penalty, so the wrench is realised
-       exactly whenever some allocation within the limits realises it (not only the
-       minimum-norm one), and otherwise the closest one is returned, the moment rows weighted
-       100x (per N m against per N): the attitude is kept before the translation. The 2-norm
-       ball of each thruster is replaced by an outer polytope: the box ``|f_i,k| <= f_max``
-       (ProxSuite's box constraints) and two supporting planes ``n . f_i <= f_max``, at the
-       direction of the previous step's force and at the direction of the minimum-norm force.
-       When an iterate leaves a ball its direction replaces the second plane and the QP is
-       solved again (``max_passes`` solves in all); what is still outside after the last pass
-       is scaled back onto the ball, so the returned forces never exceed the limit (at the
-       cost of a small residual). It finds the allocations beyond the minimum-norm one, but
-       takes 0.1-1 ms per saturated step.
+    2. Otherwise a QP on ProxSuite in f and elastic slacks s+, s- >= 0 of the six equalities
+       ``B f + s+ - s- = u``, cost ``|f|^2 / 2 + rho . (s+ + s-)``: an exact (L1) penalty, so
+       the wrench is realised exactly whenever some allocation within the limits realises it
+       (not only the minimum-norm one), and otherwise the closest one is returned, the moment
+       rows weighted 100x (per N m against per N): the attitude is kept before the
+       translation. The 2-norm ball of each thruster is replaced by an outer polytope, the box
+       ``|f_i,k| <= f_max`` (ProxSuite's box constraints) and two supporting planes
+       ``n . f_i <= f_max``, at the direction of the previous step's force and at that of the
+       minimum-norm force; what the QP's solution has outside a ball (a few percent at most,
+       where its direction turned away from both) is scaled back onto it, so the returned
+       forces never exceed the limit, at the cost of a small residual. Warm-started from the
+       previous saturated step.
+
     The result is marked saturated when the residual exceeds ``tol`` (N, or N m x 10: at a
-    0.1 m lever).
+    0.1 m lever). (A cheaper fallback that gives up force along its own direction was tried
+    and dropped: in the paper's climb the COM then lags, the MPC answers with more traction,
+    whose moment needs yet more thrust, and the loop runs away.)
     """
 
-    def __init__(
-        self,
-        f_max: float,
-        method: str = "qp",
-        normal: np.ndarray | None = None,
-        max_passes: int = 1,
-        max_fill: int = 8,
-        tol: float = 1e-3,
-    ) -> None:
+    def __init__(self, f_max: float, tol: float = 1e-3) -> None:
         if not (np.isfinite(f_max) and f_max > 0):
             raise ValueError(f"f_max: expected a positive thrust limit in N, got {f_max!r}")
-        if method not in ("priority", "qp"):
-            raise ValueError(f"method: expected 'priority' or 'qp', got {method!r}")
-        self.method = method
-        n = np.array([0.0, 0.0, 1.0]) if normal is None else np.asarray(normal, dtype=float)
-        self.normal = n / np.linalg.norm(n)
         self.f_max = float(f_max)
-        self.max_passes = int(max_passes)
-        self.max_fill = int(max_fill)
         self.tol = float(tol)
         n = 24
         self._h = np.zeros((n, n))
@@ -480,29 +452,16 @@ class ThrustAllocator:
         self._a[:, 18:24] = -np.eye(6)
         self._c = np.zeros((8, n))
         self._l, self._u = np.full(8, -1e20), np.full(8, self.f_max)
+        self._previous = np.tile([0.0, 0.0, 1.0], (4, 1))  # last step's force directions
         self._lb = np.concatenate([np.full(12, -self.f_max), np.zeros(12)])
         self._ub = np.concatenate([np.full(12, self.f_max), np.full(12, 1e20)])
-        self._planes = np.tile(np.array([0.0, 0.0, 1.0]), (4, 1))
         self._qp = None
         self._warm = False
-
-    def reset(self, direction: np.ndarray | None = None) -> None:
-        """Forget the previous step: its force directions become ``direction`` (3, world; +z)."""
-        d = np.array([0.0, 0.0, 1.0]) if direction is None else np.asarray(direction, dtype=float)
-        n = np.linalg.norm(d)
-        self._planes = np.tile(d / n if n > 1e-9 else np.array([0.0, 0.0, 1.0]), (4, 1))
-
-    def _set_planes(self, first: np.ndarray, second: np.ndarray) -> None:
-        c = self._c
-        c[:] = 0.0
-        for i in range(4):
-            c[2 * i, 3 * i : 3 * i + 3] = first[i]
-            c[2 * i + 1, 3 * i : 3 * i + 3] = second[i]
 
     def solve(self, thruster_map: np.ndarray, u_des: np.ndarray, fast_path: bool = True) -> Allocation:
         """Thruster forces (4, 3, N, world) for the generalised force ``u_des`` (6, N and N m).
 
-        ``fast_path=False`` skips step 1 (for tests: step 2 alone).
+        ``fast_path=False`` skips step 1 (for tests: the QP alone).
         """
         t0 = time.perf_counter_ns()
         b_t = np.asarray(thruster_map, dtype=float)
@@ -512,25 +471,21 @@ class ThrustAllocator:
         if not (np.isfinite(b_t).all() and np.isfinite(u_des).all()):
             raise ValueError("thruster_map and u_des: expected finite numbers")
         f_max = self.f_max
-        pinv = b_t.T @ np.linalg.inv(b_t @ b_t.T)
-        need = (pinv @ u_des).reshape(4, 3)
+        need = (b_t.T @ np.linalg.solve(b_t @ b_t.T, u_des)).reshape(4, 3)
         need_norms = np.sqrt((need * need).sum(axis=1))
         needed = float(need_norms.max())
         iterations = 0
         if fast_path and needed <= f_max:
             forces, status = need, "min_norm"
-        elif self.method == "priority":
-            forces, status, iterations = self._priority(b_t, u_des)
         else:
             forces, status, iterations = self._qp_solve(b_t, u_des, need, need_norms)
         norms = np.sqrt((forces * forces).sum(axis=1))
         over = norms > f_max
         if over.any():
-            forces = forces.copy()
             forces[over] *= (f_max / norms[over])[:, None]
             norms = np.minimum(norms, f_max)
         big = norms > 1e-6 * f_max
-        self._planes[big] = forces[big] / norms[big, None]
+        self._previous[big] = forces[big] / norms[big, None]
         residual = u_des - b_t @ forces.ravel()
         scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # N m -> N at a 0.1 m lever
         saturated = bool(np.abs(residual * scale).max() > self.tol)
@@ -545,93 +500,40 @@ class ThrustAllocator:
             needed=needed,
         )
 
-    def _priority(self, b_t: np.ndarray, u_des: np.ndarray) -> tuple[np.ndarray, str, int]:
-        """Moment, then the force across ``normal``, then along it (see the class docstring)."""
-        f_max2 = self.f_max * self.f_max
-        n = self.normal
-        f_world = u_des[:3]
-        f_n = float(f_world @ n) * n
-        z3 = np.zeros(3)
-        parts = (
-            ("moment", np.concatenate([z3, u_des[3:]])),
-            ("force", np.concatenate([f_world, z3])),
-        )
-        f = np.zeros((4, 3))
-        passes = 0
-        for name, part in parts:
-            left = 1.0  # fraction of this part still to allocate
-            for _ in range(self.max_fill):
-                passes += 1
-                ff = (f * f).sum(axis=1)
-                w = np.repeat(np.maximum(f_max2 - ff, 0.0) / f_max2 + 1e-3, 3)  # spare capacity
-                bw = b_t * w
-                d = (bw.T @ np.linalg.solve(bw @ b_t.T, left * part)).reshape(4, 3)
-                aa, ab, bb = ff, (f * d).sum(axis=1), (d * d).sum(axis=1)
-                s = 1.0
-                for i in range(4):  # largest s with |f_i + s d_i|^2 <= f_max^2
-                    if bb[i] > 0.0:
-                        disc = ab[i] ** 2 - bb[i] * (aa[i] - f_max2)
-                        s = min(s, max(0.0, (-ab[i] + math.sqrt(max(0.0, disc))) / bb[i]))
-                f = f + s * d
-                left *= 1.0 - s
-                if left < 1e-9:
-                    break
-            if left >= 1e-9:
-                return f, "priority_" + name, passes
-        return f, "priority", passes
-
     def _qp_solve(self, b_t, u_des, need, need_norms) -> tuple[np.ndarray, str, int]:
         from proxsuite import proxqp
 
         self._a[:, :12] = b_t
-        first = self._planes.copy()
-        big = need_norms > 1e-9
-        second = first.copy()
-        second[big] = need[big] / need_norms[big, None]
-        iterations, status = 0, "PROXQP_NOT_RUN"
-        forces = need
-        for k in range(self.max_passes):
-            self._set_planes(first, second)
-            if self._qp is None:
-                self._qp = proxqp.dense.QP(24, 6, 8, True)
-                st = self._qp.settings
-                st.eps_abs, st.eps_rel = 1e-9, 0.0
-                st.eps_primal_inf = st.eps_dual_inf = 1e-12  # feasible by construction
-                st.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-                self._qp.init(self._h, self._g, self._a, u_des, self._c, self._l, self._u, self._lb, self._ub)
-            elif k == 0:
-                self._qp.update(A=self._a, b=u_des, C=self._c, update_preconditioner=False)
-            else:
-                self._qp.update(C=self._c, update_preconditioner=False)
-            # Warm-started from the previous step's solution it usually takes a few
-            # iterations; when the problem jumped (a gait step) that start can stall, so a
-            # short warm attempt is followed, if needed, by a cold solve.
-            # (A warm start before any solve crashes ProxSuite 0.8.0: the first one is cold.)
-            st = self._qp.settings
-            warm = self._warm
-            st.initial_guess = (
-                proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-                if warm
-                else (proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS)
-            )
-            st.max_iter = 40 if warm else 300
-            self._qp.solve()
-            self._warm = True
-            if warm and self._qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-                iterations += int(self._qp.results.info.iter)
-                st.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
-                st.max_iter = 300
-                self._qp.solve()
-            info = self._qp.results.info
-            iterations += int(info.iter)
-            status = _status_name(info.status)
-            forces = self._qp.results.x[:12].reshape(4, 3).copy()
-            norms = np.sqrt((forces * forces).sum(axis=1))
-            outside = norms > self.f_max * (1.0 + 1e-6)
-            if not outside.any():
-                break
-            second[outside] = forces[outside] / norms[outside, None]
-        return forces, status, iterations
+        c = self._c
+        c[:] = 0.0
+        for i in range(4):  # supporting planes at the previous and the minimum-norm directions
+            c[2 * i, 3 * i : 3 * i + 3] = self._previous[i]
+            if need_norms[i] > 1e-9:
+                c[2 * i + 1, 3 * i : 3 * i + 3] = need[i] / need_norms[i]
+        qp = self._qp
+        if qp is None:
+            qp = self._qp = proxqp.dense.QP(24, 6, 8, True)
+            st = qp.settings
+            st.eps_abs, st.eps_rel = 1e-9, 0.0
+            st.eps_primal_inf = st.eps_dual_inf = 1e-12  # feasible by construction
+            qp.init(self._h, self._g, self._a, u_des, c, self._l, self._u, self._lb, self._ub)
+        else:
+            qp.update(A=self._a, b=u_des, C=c, update_preconditioner=False)
+        # Warm-started from the previous saturated step it usually takes a few iterations;
+        # after a jump (a gait step) that start can stall, so a short warm attempt is followed,
+        # if needed, by a cold one. (A warm start before any solve crashes ProxSuite 0.8.0.)
+        st = qp.settings
+        iterations = 0
+        if self._warm:
+            st.initial_guess, st.max_iter = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT, 40
+            qp.solve()
+            iterations = int(qp.results.info.iter)
+        if not self._warm or qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            st.initial_guess, st.max_iter = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS, 300
+            qp.solve()
+            iterations += int(qp.results.info.iter)
+        self._warm = True
+        return qp.results.x[:12].reshape(4, 3).copy(), _status_name(qp.results.info.status), iterations
 
 
 def min_norm_allocation(thruster_map: np.ndarray, u_des: np.ndarray) -> np.ndarray:
@@ -796,7 +698,6 @@ class HromSettings:
     """
 
     posture: str = "thrust"
-    allocation: str = "qp"  # ThrustAllocator method when the thrust saturates: "priority" or "qp"
     posture_pitch_max: float | None = None  # rad; None: from the leg limits (posture_limits)
     posture_time_constant: float = 0.2  # s
     attitude_frequency: float = 25.0  # rad/s, natural frequency of the attitude PD
@@ -815,8 +716,6 @@ class HromSettings:
     def __post_init__(self) -> None:
         if self.posture not in ("thrust", "slope"):
             raise ValueError(f"posture: expected 'thrust' or 'slope', got {self.posture!r}")
-        if self.allocation not in ("priority", "qp"):
-            raise ValueError(f"allocation: expected 'priority' or 'qp', got {self.allocation!r}")
         for name in ("posture_time_constant", "attitude_frequency", "attitude_damping", "com_frequency"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and np.isfinite(value) and value > 0):
@@ -884,8 +783,7 @@ class HromController:
         self.r_ws = slope_rotation(self.slope)
         self.g_s = self.r_ws.T @ np.array([0.0, 0.0, -params.gravity])
         self.distribution = ForceDistribution(mu, 2, s.foot_force_min)
-        self.allocator = ThrustAllocator(params.thruster_max_thrust, s.allocation, self.r_ws[:, 2])
-        self.allocator.reset(self.r_ws @ (-self.g_s))
+        self.allocator = ThrustAllocator(params.thruster_max_thrust)
         w = s.attitude_frequency
         self.attitude = AttitudeLaw(kp=w * w, kd=2.0 * s.attitude_damping * w)
         self._kp, self._kd = s.com_frequency**2, 2.0 * s.com_damping * s.com_frequency
@@ -922,7 +820,6 @@ class HromController:
         """Settle the posture filter for a start at rest in the posture; returns its pitch (rad)."""
         self.pitch = 0.0
         self.pitch = self.forces(p_b, pdot, u0, x_cop, xddot, feet_s)[4]
-        self.allocator.reset(self.r_ws @ (-self.g_s))
         return self.pitch
 
     def step(

@@ -126,12 +126,16 @@ def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
     ax[0].set_ylabel("foot force (N, slope frame)")
     ax[0].legend(loc="best", fontsize=7, ncol=4)
     ax[1].set_ylabel("lateral foot force (N)")
+    lateral = np.nanmax(np.abs([np.where(log[f"contact_{leg}"] > 0, log[f"f_{leg}_y"], 0.0) for leg in LEGS]))
+    ax[1].set_ylim(-max(1.0, 1.1 * lateral), max(1.0, 1.1 * lateral))
     ax[1].legend(loc="best", fontsize=7, ncol=4)
     ax[2].axhline(0.0, color="k", lw=0.8)
     ax[2].set_ylabel(f"cone margin mu f_n - |f_t| (N), mu = {mu:g}")
     ax[2].set_xlabel("t (s)")
     ax[2].legend(loc="best", fontsize=7, ncol=4)
-    ax[0].set_title(title or "Foot forces and friction cones")
+    ax[0].set_title(
+        (title + ": " if title else "") + "foot forces and friction cones (a pair's feet share equally)"
+    )
     return _finish(fig, path)
 
 
@@ -261,26 +265,27 @@ def animate(
         ends = [_side(r_ws @ [s_x + d, 0.0, 0.0], centre, side_view) for d in (-3.0, 3.0)]
         draw.line(ends, fill=2, width=2)  # the slope surface
         draw.polygon(_hull([_side(p_b + r @ c, centre, side_view) for c in box]), fill=7, outline=1)
-        top_body = _hull([_top(p_b + r @ c, r_ws, s_x, top_view) for c in box])
-        draw.line([(0, top0 - 2), (w, top0 - 2)], fill=2)
-        draw.polygon(top_body, fill=7, outline=1)
-        for i, leg in enumerate(LEGS):
-            hip = p_b + r @ hips[i]
-            foot = np.array([log[f"foot_{leg}_x"][k], log[f"foot_{leg}_y"][k], log[f"foot_{leg}_z"][k]])
-            stance = log[f"contact_{leg}"][k] > 0
-            color = 3 if leg in ("FR", "HR") else 4
-            rad = 4 if stance else 2
-            for a, b in (
-                (_side(hip, centre, side_view), _side(foot, centre, side_view)),
-                (_top(hip, r_ws, s_x, top_view), _top(foot, r_ws, s_x, top_view)),
-            ):
-                draw.line([a, b], fill=color, width=3 if stance else 1)
-                draw.ellipse([b[0] - rad, b[1] - rad, b[0] + rad, b[1] + rad], fill=color)
+        feet = [np.array([log[f"foot_{leg}_{a}"][k] for a in "xyz"]) for leg in LEGS]
+        stance = [log[f"contact_{leg}"][k] > 0 for leg in LEGS]
+        colors = [3 if leg in ("FR", "HR") else 4 for leg in LEGS]
+        for i in range(4):
+            a, b = _side(p_b + r @ hips[i], centre, side_view), _side(feet[i], centre, side_view)
+            rad = 4 if stance[i] else 2
+            draw.line([a, b], fill=colors[i], width=3 if stance[i] else 1)
+            draw.ellipse([b[0] - rad, b[1] - rad, b[0] + rad, b[1] + rad], fill=colors[i])
             base = p_b + r @ thrusters[i]
-            force = np.array([log[f"thrust_{leg}_{a}"][k] for a in "xyz"])
+            force = np.array([log[f"thrust_{LEGS[i]}_{a}"][k] for a in "xyz"])
             a, b = _side(base, centre, side_view), _side(base + thrust_scale * force, centre, side_view)
             draw.line([a, b], fill=5, width=2)
             draw.ellipse([b[0] - 2, b[1] - 2, b[0] + 2, b[1] + 2], fill=5)
+        draw.rectangle([0, top0 - 2, w, h], fill=0)  # the top view's panel
+        draw.line([(0, top0 - 2), (w, top0 - 2)], fill=2)
+        draw.polygon(_hull([_top(p_b + r @ c, r_ws, s_x, top_view) for c in box]), fill=7, outline=1)
+        for i in range(4):
+            a, b = _top(p_b + r @ hips[i], r_ws, s_x, top_view), _top(feet[i], r_ws, s_x, top_view)
+            rad = 4 if stance[i] else 2
+            draw.line([a, b], fill=colors[i], width=3 if stance[i] else 1)
+            draw.ellipse([b[0] - rad, b[1] - rad, b[0] + rad, b[1] + rad], fill=colors[i])
         qx, qy = _top(r_ws @ [log["x_cop"][k], 0.0, 0.0], r_ws, s_x, top_view)
         draw.line([(qx - 5, qy), (qx + 5, qy)], fill=1)
         draw.line([(qx, qy - 5), (qx, qy + 5)], fill=1)
