@@ -265,3 +265,134 @@ def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
     a = alloc.solve(b, u, fast_path=False)
     assert not a.saturated
     np.testing.assert_allclose(a.forces, min_norm_allocation(b, u), atol=1e-5)
+
+
+# ----------------------------------------------------------------------------- closed loop
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    """The paper's scenario (40 deg, mu 0.5, 10 s) on the HROM, with the VLIP run beside it."""
+    from wair.hrom_sim import run_hrom
+    from wair.simulate import Scenario
+
+    return run_hrom(Scenario())
+
+
+def test_paper_scenario_keeps_every_limit_but_thrust(paper_run) -> None:
+    """The default climb completes with no foot outside its exact cone (1e-6 N), the legs
+    inside their length and joint limits, the attitude within its stated bound of the posture
+    target (15 deg) and the COM within 5 cm of the reference along the slope and 3 cm of the
+    VLIP's height and plane. Thrust is where the claim breaks: see the next test."""
+    h = paper_run.summary["hrom"]
+    assert h["completed"] and h["success"], h["failed_constraints"]
+    log, p = paper_run.log, wair.HuskyParams()
+    for leg in wair.LEGS:
+        on = log[f"contact_{leg}"] > 0
+        assert np.all(log[f"cone_margin_{leg}"][on] >= -1e-6)
+        assert np.all(log[f"l_{leg}"] >= p.leg_length_min) and np.all(log[f"l_{leg}"] <= p.leg_length_max)
+        assert np.all(np.abs(log[f"phi_{leg}"]) <= p.hip_angle_max)
+        assert np.all(np.abs(log[f"gamma_{leg}"]) <= p.hip_angle_max)
+    att = np.sqrt(log["att_x"] ** 2 + log["att_y"] ** 2 + log["att_z"] ** 2)
+    assert att.max() <= np.radians(15.0)
+    assert np.abs(log["x"] - log["x_ref"]).max() <= 0.05
+    assert np.abs(log["com_s_z"] - p.vlip_height).max() <= 0.03
+    assert np.abs(log["com_s_y"]).max() <= 1e-3  # lateral motion regulated
+    assert np.abs(log["roll"]).max() <= 1e-3 and np.abs(log["yaw"]).max() <= 1e-3
+    # The feet realise the MPC's force and COP exactly in every step.
+    assert log["dist_residual"].max() <= 1e-6
+    assert h["feet"]["cone_violation_steps"] == 0 and h["legs"]["violation_steps"] == 0
+
+
+def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(paper_run) -> None:
+    """Where the allocation realises the wrench (not saturated), the HROM's COM after an MPC
+    step is the VLIP's one-step prediction from the same state and force, to 1e-6 m: the
+    forces transfer. (Not to rounding: the thrust is held over the step, while eq. 12's COP
+    term, (x - x_cop) lambda_y / (m y0), moves with x; over 10 ms at 0.4 m/s that is ~1e-7 m.)
+    Where it saturates the thrust falls short, the binding constraint is "thrust", and no
+    thruster ever exceeds its limit."""
+    log, h = paper_run.log, paper_run.summary["hrom"]
+    ok = (log["thrust_saturated"][:-1] == 0) & (log["thrust_saturated"][1:] == 0)
+    err = log["vlip_pred_error"][:-1]
+    assert ok.sum() > 100
+    assert np.nanmax(np.abs(err[ok])) <= 1e-6
+    f_max = wair.HuskyParams().thruster_max_thrust
+    for leg in wair.LEGS:
+        assert np.all(log[f"thrust_{leg}_norm"] <= f_max * (1 + 1e-9))
+    assert h["thrust_feasible"] == (h["thrust"]["saturated_steps"] == 0)
+    if not h["thrust_feasible"]:
+        assert h["binding"] == "thrust" and h["thrust"]["needed_max_N"] > f_max
+    assert h["com"]["vs_vlip_run_max_abs_m"] <= 0.05
+
+
+def test_summary_extends_the_vlip_summary(paper_run) -> None:
+    """The HROM summary has the VLIP run's fields (same keys) plus "hrom"; JSON-clean."""
+    import json
+
+    from wair.simulate import simulate
+
+    vlip = simulate(duration=0.2).summary
+    s = paper_run.summary
+    assert set(vlip) <= set(s) and s["plant"] == "hrom"
+    json.dumps(s, allow_nan=False)
+    assert set(s["hrom"]["first_violation_s"]) == set(wair.hrom_sim.CONSTRAINTS)
+
+
+def test_a_slope_beyond_reach_is_reported_not_raised() -> None:
+    """A vertical wall with the thrusters limited to 12 N: the run stops or fails, the summary
+    says why (the binding constraint is thrust, and which limits were then violated)."""
+    from wair.hrom_sim import run_hrom
+    from wair.simulate import Scenario
+
+    run = run_hrom(
+        Scenario(slope_deg=90.0, duration=3.0, params={"thruster_max_thrust": 12.0}), compare_vlip=False
+    )
+    h = run.summary["hrom"]
+    assert not h["success"] and not h["thrust_feasible"]
+    assert h["binding"] == "thrust" and h["binding_time_s"] == 0.0
+    assert h["failed_constraints"]
+    assert h["completed"] or h["stop_reason"]
+
+
+def test_simulate_hrom_writes_the_outputs(tmp_path) -> None:
+    """Log (VLIP columns then HROM columns), summary, the VLIP run's log, all figures."""
+    import json
+
+    from PIL import Image
+
+    from wair.hrom_sim import HROM_FIGURES, hrom_columns, simulate_hrom
+    from wair.plots import FIGURES
+    from wair.simulate import LOG_COLUMNS, Scenario, read_log
+
+    calls = []
+    log, summary = simulate_hrom(Scenario(duration=0.6), tmp_path, lambda d, n: calls.append((d, n)))
+    header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
+    assert header == list(LOG_COLUMNS) + hrom_columns()
+    back = read_log(tmp_path / "log.csv")
+    np.testing.assert_allclose(back["x"], log["x"], rtol=0, atol=0)
+    assert json.loads((tmp_path / "summary.json").read_text())["hrom"]["completed"]
+    assert (tmp_path / "vlip_log.csv").exists()
+    for name in FIGURES + HROM_FIGURES:
+        assert (tmp_path / name).stat().st_size > 1000, name
+    with Image.open(tmp_path / "hrom_animation.gif") as gif:
+        assert gif.n_frames == 6
+    assert calls and calls[-1] == (100, 100)
+
+
+def test_sweep_hrom_writes_the_feasibility_map(tmp_path) -> None:
+    """Two short runs in one process: one row each, the binding constraint named."""
+    import csv
+
+    from wair.hrom_sim import FEASIBILITY_COLUMNS, sweep_hrom
+    from wair.simulate import Scenario
+
+    sums = sweep_hrom(
+        [Scenario(slope_deg=20.0, duration=0.5), Scenario(slope_deg=90.0, duration=0.5, mu=0.3)],
+        tmp_path,
+        jobs=1,
+    )
+    assert [s["inputs"]["slope_deg"] for s in sums] == [20.0, 90.0]
+    with (tmp_path / "hrom_feasibility.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == list(FEASIBILITY_COLUMNS) and len(rows) == 2
+    assert (tmp_path / "hrom_feasibility.png").stat().st_size > 1000

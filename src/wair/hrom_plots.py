@@ -322,32 +322,47 @@ def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
 
 
 def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
-    """Feasibility map of a sweep: outcome and binding constraint per (slope, mu), and the
-    thrust each climb needs against the limit."""
+    """Feasibility map of a sweep over (slope, mu): the outcome of each climb and what bound
+    first, and the thrust it needs against the limit.
+
+    Outcome: green, the climb succeeds within every limit; yellow, it succeeds (tracking,
+    cones, legs and attitude within their bounds) with the thrust saturated at times; red, it
+    fails (the label names the constraint that bound first and, after "/", those violated).
+    Thrust: the median over the run of the largest thruster force the task needs (the
+    minimum-norm allocation), over the limit; the run's maximum in brackets.
+    """
+    from matplotlib.colors import ListedColormap
+
     slopes = sorted({r["slope_deg"] for r in rows})
     mus = sorted({r["mu"] for r in rows})
     need = np.full((len(mus), len(slopes)), np.nan)
-    ok = np.zeros((len(mus), len(slopes)))
-    labels = {}
+    outcome = np.full((len(mus), len(slopes)), np.nan)
+    labels, need_max = {}, {}
     for r in rows:
         i, j = mus.index(r["mu"]), slopes.index(r["slope_deg"])
-        need[i, j] = r["thrust_needed_max_N"] / f_max
-        ok[i, j] = 1.0 if r["success"] else 0.0
-        labels[i, j] = "ok" if r["success"] else (r["binding"] or "?")
-    fig, ax = _subplots(2, max(6.0, 0.8 * len(slopes) + 2), 7.0)
-    ax[0].imshow(ok, origin="lower", cmap="RdYlGn", vmin=0, vmax=1, aspect="auto")
+        need[i, j] = r["thrust_needed_median_N"] / f_max
+        need_max[i, j] = r["thrust_needed_max_N"] / f_max
+        if r["success"] and r["thrust_feasible"]:
+            outcome[i, j], labels[i, j] = 2, "ok"
+        elif r["success"]:
+            outcome[i, j], labels[i, j] = 1, "ok\n(thrust sat.)"
+        else:
+            failed = (r["failed_constraints"] or "").replace(" ", "\n")
+            outcome[i, j], labels[i, j] = 0, f"{r['binding'] or '?'}\n/ {failed}"
+    fig, ax = _subplots(2, max(6.0, 1.0 * len(slopes) + 2), 7.5)
+    cmap = ListedColormap(["#e8a0a0", "#f2dc8a", "#9fd49f"])
+    ax[0].imshow(outcome, origin="lower", cmap=cmap, vmin=-0.5, vmax=2.5, aspect="auto")
     for (i, j), text in labels.items():
-        ax[0].text(j, i, text.replace("_", "\n"), ha="center", va="center", fontsize=7)
-    ax[0].set_title("Climb outcome (green: success; else the constraint that binds first)")
-    im = ax[1].imshow(
-        need, origin="lower", cmap="viridis", aspect="auto", vmin=0, vmax=max(1.5, np.nanmax(need))
-    )
+        ax[0].text(j, i, text.replace("_", " "), ha="center", va="center", fontsize=6)
+    ax[0].set_title("Outcome (green ok, yellow ok with thrust saturated, red failed: binding / violated)")
+    im = ax[1].imshow(need, origin="lower", cmap="viridis", aspect="auto", vmin=0.5, vmax=1.5)
     for i in range(len(mus)):
         for j in range(len(slopes)):
             if np.isfinite(need[i, j]):
-                ax[1].text(j, i, f"{need[i, j]:.2f}", ha="center", va="center", fontsize=7,
-                           color="w" if need[i, j] < 1 else "k")  # fmt: skip
-    ax[1].set_title(f"Largest thruster force needed / limit ({f_max:g} N)")
+                color = "w" if need[i, j] < 1.0 else "k"
+                text = f"{need[i, j]:.2f}\n({need_max[i, j]:.1f})"
+                ax[1].text(j, i, text, ha="center", va="center", fontsize=7, color=color)
+    ax[1].set_title(f"Thrust needed / limit ({f_max:g} N per thruster): median (max)")
     fig.colorbar(im, ax=ax[1], fraction=0.04)
     for a in ax:
         a.set_xticks(range(len(slopes)), [f"{s:g}" for s in slopes])

@@ -601,8 +601,7 @@ def _cell(v) -> str:
         return v
     if isinstance(v, int | np.integer):
         return str(int(v))
-    v = float(v)
-    return "" if math.isnan(v) else repr(v)
+    return repr(float(v))  # "nan" where a value does not apply (e.g. a swing foot's cone)
 
 
 def _stats(a: np.ndarray) -> dict:
@@ -928,7 +927,8 @@ def sweep_hrom(
 #: Columns of ``hrom_feasibility.csv``.
 FEASIBILITY_COLUMNS = (
     "slope_deg", "mu", "success", "thrust_feasible", "binding", "binding_time_s", "limiting",
-    "failed_constraints", "completed", "stopped_at_s", "thrust_needed_max_N", "thrust_limit_N",
+    "failed_constraints", "completed", "stopped_at_s", "thrust_needed_max_N", "thrust_needed_median_N",
+    "thrust_limit_N",
     "thrust_needed_over_limit", "thrust_saturated_fraction", "attitude_max_error_deg",
     "max_hip_angle_deg", "leg_length_min_m", "leg_length_max_m", "min_cone_margin_N",
     "max_friction_use", "tracking_max_abs_m", "normal_offset_max_abs_m", "realtime_factor",
@@ -950,6 +950,7 @@ def feasibility_row(summary: dict) -> dict:
         "completed": h["completed"],
         "stopped_at_s": h["stopped_at_s"],
         "thrust_needed_max_N": h["thrust"]["needed_max_N"],
+        "thrust_needed_median_N": h["thrust"]["needed_median_N"],
         "thrust_limit_N": h["thrust"]["limit_per_thruster_N"],
         "thrust_needed_over_limit": h["thrust"]["needed_over_limit"],
         "thrust_saturated_fraction": h["thrust"]["saturated_fraction"],
