@@ -219,7 +219,7 @@ def _proxqp(n: int, n_eq: int, n_in: int):
     qp.settings.eps_primal_inf = 1e-12
     qp.settings.eps_dual_inf = 1e-12
     qp.settings.verbose = False
-    qp.settings.compute_timings = True
+    qp.settings.compute_timings = False
     qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
     return qp, proxqp
 

@@ -139,8 +139,8 @@ class HromPlant:
         kinematics runs on Python floats, the dynamics in the generated C.
         """
         model = self.model
-        thrust = model.thrust_generalized_force
-        fdyn = model.forward_dynamics
+        # the generated kernels called directly (no wrapper per stage), as wair.simulate does
+        thrust, fdyn, par = model._thrust_force, model._forward_dynamics, model._p
         f_t = np.ascontiguousarray(f_t, dtype=float)
         lam = np.ascontiguousarray(lam, dtype=float)
         q_l = self._nominal_leg.copy()
@@ -162,7 +162,7 @@ class HromPlant:
                 q_l[k] = atan2(-bx, -bz)
                 q_l[k + 1] = asin(by / length)
                 q_l[k + 2] = length
-            return fdyn(q, v, thrust(q, f_t), q_l, lam)
+            return fdyn(q, v, thrust(q, f_t, par), q_l, lam, par)
 
         h, hh = float(dt), 0.5 * float(dt)
         h6 = h / 6.0

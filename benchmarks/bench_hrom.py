@@ -1,0 +1,157 @@
+"""The HROM closed loop beside the VLIP run: the paper's 10 s climb on both plants.
+
+1. The whole 10 s closed loop on the HROM (``wair.hrom_sim.closed_loop`` on the paper's
+   scenario: 10000 RK4 steps of the generated rigid-body dynamics with the inverse leg
+   kinematics at every stage, 1000 MPC steps, 1000 force-distribution QPs, 1000 thrust
+   allocations), wall time, median of ``PASSES``, split into MPC, controller (distribution,
+   wrench, allocation), plant (RK4) and the rest (gait, legs, checks, log); the target is 20x
+   faster than real time. The same on the VLIP plant (``wair.simulate()``) beside it.
+2. The same HROM loop with the thrusters' limit raised to 30 N, where the allocation never
+   saturates (no allocation QP): how much of the time the paper's thrust shortfall costs.
+3. The parts, per call: one RK4 step of the plant, the force-distribution QP, the thrust
+   allocation (closed form, and the QP on a saturated wrench), ``Hrom.forward_dynamics``.
+
+Run with the wair environment (``make bench``). Writes ``benchmarks/results/hrom.md``. The
+machine is shared and noisy: medians of several passes, and the speed of a run scales with it.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+import wair
+from wair.hrom_control import ForceDistribution, ThrustAllocator, rotation_zyx, slope_rotation
+from wair.hrom_sim import HromPlant, closed_loop
+from wair.simulate import Scenario, simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+PASSES = 5
+TARGET = 20.0  # x real time
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _loop(scenario: Scenario) -> tuple[float, dict, dict]:
+    """Median wall time of PASSES runs, the timings of the median run and its violations."""
+    closed_loop(Scenario(duration=0.2))  # warm imports and caches
+    runs = [closed_loop(scenario) for _ in range(PASSES)]
+    runs.sort(key=lambda r: r.wall_time_s)
+    mid = runs[len(runs) // 2]
+    return mid.wall_time_s, mid.timings, mid.violations
+
+
+def _per_call(fn, n: int) -> float:
+    fn()
+    best = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best.append((time.perf_counter() - t0) / n * 1e6)
+    return float(np.median(best))
+
+
+def parts() -> dict[str, float]:
+    p = wair.HuskyParams()
+    alpha = np.radians(40.0)
+    s = slope_rotation(alpha)
+    plant = HromPlant(p, alpha)
+    x = plant.state(s @ [0, 0, 0.4], s @ rotation_zyx([0.0, 0.7, 0.0]), s @ [0.3, 0, 0], np.zeros(3))
+    feet = (s @ np.column_stack([p.hip_offsets[:, :2], np.zeros(4)]).T).T
+    rng = np.random.default_rng(0)
+    f_t, lam = rng.normal(0, 5, 12), np.concatenate([rng.normal(0, 3, 3), np.zeros(6), rng.normal(0, 3, 3)])
+    dist = ForceDistribution(0.5)
+    feet_s = np.array([[0.25, -0.1, 0.0], [0.05, 0.1, 0.0]])
+    alloc = ThrustAllocator(p.thruster_max_thrust)
+    q = x[:6]
+    b_t = plant.model.thruster_map(q)
+    u_ok = plant.model.wrench_generalized_force(q, np.concatenate([s @ [45.0, 0, 40.0], [0, 0.3, 0]]))
+    u_sat = plant.model.wrench_generalized_force(q, np.concatenate([s @ [50.4, 0, 55.1], [0, 0.9, 0]]))
+    k = [0]
+
+    def sat():
+        k[0] += 1
+        return alloc.solve(b_t, u_sat * (1.0 + 1e-4 * (k[0] % 7)))
+
+    q_l = np.tile([0.0, 0.0, 0.4], 4)
+    v = np.zeros(6)
+    return {
+        "RK4 step of the plant (2 stance legs)": _per_call(
+            lambda: plant.integrate(x, f_t, lam, feet, (0, 3), 1e-3, 1), 3000
+        ),
+        "Hrom.forward_dynamics": _per_call(lambda: plant.model.forward_dynamics(q, v, v, q_l, lam), 20000),
+        "force distribution QP (warm, same stance)": _per_call(
+            lambda: dist.solve(feet_s, np.array([2.5, 0.0, 5.0]), 0.15), 3000
+        ),
+        "thrust allocation, within the limit (closed form)": _per_call(lambda: alloc.solve(b_t, u_ok), 3000),
+        "thrust allocation, saturated (QP)": _per_call(sat, 1000),
+    }
+
+
+def main() -> None:
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    print("VLIP closed loop ...", flush=True)
+    simulate(duration=0.2)
+    vlip = sorted(simulate().summary["wall_time_s"] for _ in range(PASSES))[PASSES // 2]
+    print("HROM closed loop ...", flush=True)
+    wall, timings, violations = _loop(Scenario())
+    print("HROM closed loop, thrust within the limit ...", flush=True)
+    wall30, timings30, violations30 = _loop(Scenario(params={"thruster_max_thrust": 30.0}))
+    print("parts ...", flush=True)
+    per = parts()
+
+    def ok(x: float) -> str:
+        return "met" if x >= TARGET else "NOT met"
+
+    lines = [
+        "# HROM closed loop",
+        "",
+        f"Machine: {_cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"NumPy {np.__version__}. Medians of {PASSES} passes; `python benchmarks/bench_hrom.py`.",
+        "",
+        "## The paper's 10 s climb (40 deg, mu 0.5, horizon 5, dt 0.01 s, RK4 at 1 kHz)",
+        "",
+        "| plant | wall time (s) | x real time | MPC (s) | controller (s) | plant RK4 (s) | rest (s) |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+        f"| VLIP (`wair.simulate()`) | {vlip:.3f} | {10.0 / vlip:.0f} | | | | |",
+        f"| HROM (`wair.hrom_sim.closed_loop`) | {wall:.3f} | {10.0 / wall:.1f} | {timings['mpc']:.3f} | "
+        f"{timings['controller']:.3f} | {timings['plant']:.3f} | {timings['other']:.3f} |",
+        f"| HROM, thrusters 30 N (no saturation) | {wall30:.3f} | {10.0 / wall30:.1f} | "
+        f"{timings30['mpc']:.3f} | {timings30['controller']:.3f} | {timings30['plant']:.3f} | "
+        f"{timings30['other']:.3f} |",
+        "",
+        f"Target {TARGET:g}x real time for the HROM loop: {ok(10.0 / wall)} on the paper's climb "
+        f"({10.0 / wall:.1f}x), {ok(10.0 / wall30)} with the thrust within its limit ({10.0 / wall30:.1f}x).",
+        "",
+        f"Steps with the thrust saturated: {violations['thrust']} of 1000 (20 N thrusters), "
+        f"{violations30['thrust']} of 1000 (30 N). Each saturated step solves the allocation QP; the "
+        "rest of the steps take the closed-form minimum-norm allocation.",
+        "",
+        "## Parts, per call (us)",
+        "",
+        "| part | us |",
+        "| --- | --- |",
+    ]
+    lines += [f"| {name} | {us:.1f} |" for name, us in per.items()]
+    lines.append("")
+    text = "\n".join(lines)
+    (RESULTS / "hrom.md").write_text(text, encoding="utf-8")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
