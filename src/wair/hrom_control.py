@@ -6,9 +6,12 @@ Everything below the VLIP MPC (``wair.Mpc``) in the stack of ``wair.hrom_sim``:
 2. ``leg_ik``: the analytic inverse of the leg kinematics of eq. 3;
 3. ``ForceDistribution``: a ProxSuite QP that splits the MPC's total ground force between the
    stance feet so that their COP is the planned one, each foot inside its friction pyramid;
-4. ``ThrustAllocator``: a ProxSuite QP that maps a desired generalised force u_e to the four
-   thruster force vectors within the per-thruster thrust limit;
-5. ``AttitudeLaw``: the PD that holds the body aligned with the slope.
+4. ``ThrustAllocator``: the four thruster force vectors for a desired generalised force u_e
+   within the per-thruster thrust limit (closed form, else a ProxSuite QP);
+5. ``AttitudeLaw``: a PD on SO(3) to a target attitude, and ``posture_pitch`` /
+   ``footholds`` / ``posture_limits``: the target (thrust vectoring by posture) and the leg
+   geometry that bounds it;
+6. ``HromController``: 3-5 put together under the MPC, one call per MPC step.
 
 Frames (SI units, radians):
 

@@ -1,4 +1,81 @@
-"""The VLIP MPC closing the loop on the generated 3D HROM (plant part, drafted first)."""
+"""The VLIP MPC closing the loop on the generated 3D HROM: does the VLIP's thrust transfer?
+
+The paper designs forces on the VLIP (eqs. 10-18) and claims they "can be seamlessly
+transferred to the full dynamics". Here the full dynamics are the plant: the HROM rigid body
+of eq. 7 through the generated C (``wair.Hrom``: mass matrix, Coriolis, gravity, foot
+Jacobians, thruster map), driven by the VLIP MPC's forces and thrust on the paper's scenario
+(``wair.simulate.Scenario``), with every limit the VLIP does not see checked and reported.
+
+Frames and units: SI, radians (degrees only in the summary's ``*_deg`` fields). World W (z up,
+gravity -z), slope S = W rotated by the slope angle about the world y axis (x up the slope,
+z its normal, the VLIP's y), body B. See ``wair.hrom_control``.
+
+Plant (``HromPlant``)
+    One rigid body (6 DoF) with massless legs, integrated by classical RK4 at the scenario's
+    plant step (``Scenario.substeps`` steps per MPC step, 1 kHz by default) with the
+    generated ``forward_dynamics``. Foot forces and thruster forces are inputs held over an
+    MPC step (zero-order hold, world frame): thruster forces act at the thrusters (u_e =
+    B_t(q) f_t at every stage), foot forces at the footholds through the foot Jacobians, the
+    legs' states following from the pose by the inverse kinematics of eq. 3 at every stage.
+    The orientation is integrated in ZYX angles of a body-fixed chart frame C = B Ry(alpha)
+    that coincides with the world frame when the body is aligned with the slope: the body's
+    own ZYX angles are singular at pitch -90 deg, i.e. exactly on a vertical wall, the top of
+    the sweep. The model is the same (its parameters expressed in C); logs give the body's
+    own angles (the paper's Phi_B) and the attitude error.
+    The feet do not slip and do not react: their forces are the controller's (as in the
+    paper's HROM, where "the no-slippage condition is ensured" by the controller). Slipping is
+    therefore detected (each foot's force against its exact cone) rather than simulated; and
+    a body that the thrust cannot hold is not caught by the ground either: it sinks or falls
+    while the massless legs follow kinematically, which shows as height and leg-length
+    violations.
+
+Gait (``DiagonalGait``)
+    Two-point contact on diagonal pairs, FR+HL then FL+HR, on fixed footholds. The COP rule is
+    the VLIP run's (``wair.simulate``): the COP steps by a stride whenever the COM is more than
+    half a stride from it; each COP step is a gait step. The stance pair's footholds have the
+    COP as midpoint and sit under the hips in the body's posture (``hrom_control.footholds``),
+    symmetric about the sagittal plane, so the lateral COP is 0. Swing feet follow a lifted
+    straight path (drawing and leg checks only).
+
+Controller (``wair.hrom_control.HromController``), every MPC step
+    1. The VLIP MPC (``Scenario.mpc``) on the HROM's COM along the slope gives
+       (lambda_x, lambda_y) and the COP.
+    2. The force-distribution QP (ProxSuite) splits the ground force (-lambda_x, 0, lambda_y)
+       between the two stance feet with their COP at the planned one, each inside its
+       friction pyramid, exact when feasible.
+    3. The thrusters' wrench: eq. 10's force (with the realised foot forces) plus a PD that
+       holds the COM at the VLIP's height and on its plane (zero lateral thrust demand in the
+       nominal motion); the moment cancelling the feet's moment about the COM plus an
+       attitude PD (``AttitudeLaw``, 25 rad/s, critically damped) to a posture target: the
+       slope-aligned pose pitched so that evenly shared thrust also cancels the feet's
+       mid-step moment (thrust vectoring by posture, bounded by the legs' limits), or the
+       slope-aligned pose itself (``HromSettings(posture="slope")``).
+    4. ``ThrustAllocator`` maps it to the four thrusters (free-direction force vectors of at
+       most ``thruster_max_thrust`` each): the closed-form minimum-norm allocation when it
+       fits, else a QP that keeps the moment first.
+
+Checks (every MPC step; ``CONSTRAINTS``)
+    "mpc" (an MPC step not solved), "friction" (a foot outside its exact cone by more than
+    1e-6 N, or the distribution unable to realise the MPC's force and COP), "thrust" (the
+    desired wrench beyond the thrusters), "leg_length" and "hip_angle" (any of the four legs,
+    stance on its foothold, swing on its path, outside [l_min, l_max] or |phi|, |gamma| >
+    hip_angle_max), "attitude" (the attitude error to the posture target above
+    ``attitude_bound``, 15 deg), "tracking" (the COM more than ``tracking_bound`` (5 cm) from
+    the reference along the slope, or ``offset_bound`` (3 cm) off the VLIP's height or
+    plane). The binding constraint is the one violated first (ties in the order above). A climb
+    succeeds when it runs to the end with none of them violated but "thrust": saturation is
+    reported apart (``thrust_feasible``), since the allocation then keeps the moment and gives
+    up force, and the run shows what that costs. A body that is lost (attitude error above
+    60 deg, COM 0.5 m off the plane, a non-finite state) stops the run; it is reported, not
+    raised.
+
+Outputs: ``simulate_hrom`` (``wair simulate --plant hrom``) writes the VLIP run's outputs for
+the HROM (log.csv with the VLIP columns first, summary.json with the VLIP fields plus "hrom",
+Figs. 3-8 from the HROM's COM) plus the HROM's columns, ``vlip_log.csv`` (the VLIP run of the
+same scenario), ``HROM_FIGURES`` (COM: VLIP prediction vs HROM; attitude; feet; legs; thrust;
+an animation). ``sweep_hrom`` (``wair sweep --plant hrom``) runs scenarios in parallel and
+writes the feasibility map (``hrom_feasibility.csv/.json/.png``).
+"""
 
 from __future__ import annotations
 
