@@ -27,7 +27,7 @@ import numpy as np
 import wair
 from wair.hrom_control import ForceDistribution, ThrustAllocator, rotation_zyx, slope_rotation
 from wair.hrom_sim import HromPlant, closed_loop
-from wair.simulate import Scenario, simulate
+from wair.vlip_sim import Scenario, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results"

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 import wair
-from wair.simulate import simulate
+from wair.vlip_sim import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 

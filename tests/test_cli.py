@@ -17,7 +17,7 @@ from PIL import Image
 import wair
 from wair import cli
 from wair.plots import FIGURES
-from wair.simulate import LOG_COLUMNS, read_log
+from wair.vlip_sim import LOG_COLUMNS, read_log
 
 REQUIRED_LOG = ("t", "x", "xdot", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lambda_y", "F_x", "F_y",
                 "solve_us", "iterations", "status")  # fmt: skip
@@ -213,30 +213,29 @@ def test_plant_hrom_missing_exits_2(tmp_path, capsys, monkeypatch):
     assert _leftovers(tmp_path) == []
 
 
-def test_plant_hrom_is_called_with_the_scenario(tmp_path, monkeypatch, capsys):
-    calls = []
-
-    def simulate_hrom(scenario, out_dir, progress):
-        calls.append((scenario, out_dir))
-        (out_dir / "hrom.txt").write_text("ok")
-        progress(1, 1)
-
-    def sweep_hrom(scenarios, out_dir, progress):
-        return [wair.simulate(s).summary for s in scenarios]  # stands in: VLIP summaries
-
-    fake = types.ModuleType("wair.hrom_sim")
-    fake.simulate_hrom, fake.sweep_hrom = simulate_hrom, sweep_hrom
-    monkeypatch.setitem(sys.modules, "wair.hrom_sim", fake)
-    monkeypatch.setattr(wair, "hrom_sim", fake, raising=False)
+def test_plant_hrom_runs_the_scenario_on_the_hrom(tmp_path, capsys):
     out = tmp_path / "h"
-    assert cli.main(["simulate", "--plant", "hrom", "--slope", "30", "--out", str(out)]) == 0
-    ((scenario, tmp),) = calls
-    assert scenario.slope_deg == 30.0 and scenario.horizon == 5 and tmp != out
-    assert _leftovers(out) == ["hrom.txt"]
+    args = [
+        "simulate",
+        "--plant",
+        "hrom",
+        "--slope",
+        "30",
+        "--duration",
+        "0.3",
+        "--no-figures",
+        "--out",
+        str(out),
+    ]
+    assert cli.main(args) == 0
+    assert _leftovers(out) == ["log.csv", "summary.json", "vlip_log.csv"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["inputs"]["slope_deg"] == 30.0 and summary["steps"] == 30 and "hrom" in summary
+    assert "HROM: 30 MPC steps" in capsys.readouterr().out
     out2 = tmp_path / "hs"
     args = ["sweep", "--plant", "hrom", "--slopes", "0,45", "--duration", "0.1", "--out", str(out2)]
     assert cli.main(args) == 0
-    assert _leftovers(out2) == ["sweep.csv", "sweep.json", "sweep.png"]
+    assert {"sweep.csv", "sweep.json", "sweep.png", "hrom_feasibility.csv"} <= set(_leftovers(out2))
 
 
 # ---------------------------------------------------------------------------------- sweep

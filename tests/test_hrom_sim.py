@@ -235,17 +235,18 @@ def test_allocation_is_exact_and_minimal_within_the_limit() -> None:
 
 
 def test_allocation_saturates_inside_the_limit() -> None:
-    """A wrench beyond reach (total force above 4 f_max): saturated, every |f_i| <= f_max, the
+    """A wrench beyond reach (total force above 4 f_max, f_max = 20 N): saturated, every |f_i| <= f_max, the
     moment kept (to 1e-3 N m) before the force. With the forces along z, roll 0.3 and pitch
     0.2 N m take a + b = 0.3 / 0.14 and a - b = 0.2 / 0.12 N off the two right thrusters (lever
     arms 0.14 m and 0.12 m), and the rest, 80 - a - b N, is the most they can push up."""
     plant = HromPlant(P, slope=0.0)
     q = np.zeros(6)
-    alloc = ThrustAllocator(P.thruster_max_thrust)
+    f_max = 20.0  # N per thruster, below the default so that 100 N is out of reach
+    alloc = ThrustAllocator(f_max)
     u = plant.model.wrench_generalized_force(q, np.array([0.0, 0.0, 100.0, 0.3, 0.2, 0.1]))
     a = alloc.solve(plant.model.thruster_map(q), u)
-    assert a.saturated and a.needed > P.thruster_max_thrust
-    assert np.all(a.norms <= P.thruster_max_thrust * (1 + 1e-9))
+    assert a.saturated and a.needed > f_max
+    assert np.all(a.norms <= f_max * (1 + 1e-9))
     assert np.abs(a.residual[3:]).max() < 1e-3
     a_b, a_m_b = 0.3 / 0.14, 0.2 / 0.12
     expected = 20.0 - np.array([(a_b + a_m_b) / 2, (a_b - a_m_b) / 2, 0, 0])
@@ -274,7 +275,7 @@ def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
 def paper_run():
     """The paper's scenario (40 deg, mu 0.5, 10 s) on the HROM, with the VLIP run beside it."""
     from wair.hrom_sim import run_hrom
-    from wair.simulate import Scenario
+    from wair.vlip_sim import Scenario
 
     return run_hrom(Scenario())
 
@@ -329,7 +330,7 @@ def test_summary_extends_the_vlip_summary(paper_run) -> None:
     """The HROM summary has the VLIP run's fields (same keys) plus "hrom"; JSON-clean."""
     import json
 
-    from wair.simulate import simulate
+    from wair.vlip_sim import simulate
 
     vlip = simulate(duration=0.2).summary
     s = paper_run.summary
@@ -342,7 +343,7 @@ def test_a_slope_beyond_reach_is_reported_not_raised() -> None:
     """A vertical wall with the thrusters limited to 12 N: the run stops or fails, the summary
     says why (the binding constraint is thrust, and which limits were then violated)."""
     from wair.hrom_sim import run_hrom
-    from wair.simulate import Scenario
+    from wair.vlip_sim import Scenario
 
     run = run_hrom(
         Scenario(slope_deg=90.0, duration=3.0, params={"thruster_max_thrust": 12.0}), compare_vlip=False
@@ -362,7 +363,7 @@ def test_simulate_hrom_writes_the_outputs(tmp_path) -> None:
 
     from wair.hrom_sim import HROM_FIGURES, hrom_columns, simulate_hrom
     from wair.plots import FIGURES
-    from wair.simulate import LOG_COLUMNS, Scenario, read_log
+    from wair.vlip_sim import LOG_COLUMNS, Scenario, read_log
 
     calls = []
     log, summary = simulate_hrom(Scenario(duration=0.6), tmp_path, lambda d, n: calls.append((d, n)))
@@ -384,7 +385,7 @@ def test_sweep_hrom_writes_the_feasibility_map(tmp_path) -> None:
     import csv
 
     from wair.hrom_sim import FEASIBILITY_COLUMNS, sweep_hrom
-    from wair.simulate import Scenario
+    from wair.vlip_sim import Scenario
 
     sums = sweep_hrom(
         [Scenario(slope_deg=20.0, duration=0.5), Scenario(slope_deg=90.0, duration=0.5, mu=0.3)],

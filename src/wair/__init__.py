@@ -17,6 +17,7 @@ __all__ = [
     "Hrom",
     "HuskyParams",
     "Mpc",
+    "Scenario",
     "Vlip",
     "discretise_affine",
     "leg_index",
@@ -26,7 +27,8 @@ __all__ = [
 
 _LAZY = {
     "Mpc": ("wair.mpc", "Mpc"),
-    "simulate": ("wair.simulate", "simulate"),
+    "simulate": ("wair.vlip_sim", "simulate"),
+    "Scenario": ("wair.vlip_sim", "Scenario"),
     "numeric": ("wair.numeric", None),
 }
 

@@ -4,12 +4,12 @@
 [--discretisation euler|zoh] [--backend dense|sparse] [--plant vlip|hrom] [--no-figures]
 [--out DIR]`` writes into DIR (default ``out/sim``):
 
-- ``log.csv``: one row per MPC step, the columns of ``wair.simulate.LOG_COLUMNS``: t (s); the
+- ``log.csv``: one row per MPC step, the columns of ``wair.vlip_sim.LOG_COLUMNS``: t (s); the
   state x (m), xdot (m/s) at the sample; the reference x_ref, xdot_ref; the COP x_cop (m); the
   applied ground reaction lambda_x, lambda_y (N) and thrust F_x, F_y (N, eq. 10), slope frame;
   xddot (m/s^2, eq. 12); solve_us (the whole MPC step, us), iterations, status ("solved" or
   why not), fallback ("", "plan" or "hold"), relinearised (0/1).
-- ``summary.json``: the inputs and the run's figures (see ``wair.simulate.summarise``).
+- ``summary.json``: the inputs and the run's figures (see ``wair.vlip_sim.summarise``).
 - the figures of ``wair.plots.FIGURES`` (Figs. 3-8 of the paper and an animated GIF).
 
 ``wair sweep --slopes 0:90:10 [--mu MU ...] [--jobs N] [...]`` runs the scenario at each slope
@@ -169,7 +169,7 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .simulate import Scenario
+    from .vlip_sim import Scenario
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
@@ -207,7 +207,7 @@ def _hrom(function: str):
 
 
 def _scenario(args, slope: float, mu: float):
-    from .simulate import Scenario
+    from .vlip_sim import Scenario
 
     try:
         return Scenario(
@@ -243,9 +243,17 @@ def cmd_simulate(args) -> int:
     t0 = time.perf_counter()
     with out as tmp:
         if simulate_hrom is not None:
-            simulate_hrom(scenario, tmp, Progress("hrom simulate"))
+            _, s = simulate_hrom(scenario, tmp, Progress("hrom simulate"), figures=not args.no_figures)
+            h = s["hrom"]
+            print(
+                f"HROM: {s['steps']} MPC steps in {s['wall_time_s']:.2f} s "
+                f"({s['realtime_factor']:.0f}x real time), {s['qp_failures']} QP failures; "
+                f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.1f} mm; "
+                f"{'succeeded' if h['success'] else 'failed'}, binding constraint: {h['binding'] or 'none'}, "
+                f"limiting: {h['limiting']}"
+            )
         else:
-            from .simulate import simulate
+            from .vlip_sim import simulate
 
             run = simulate(scenario, progress=Progress("simulate"))
             run.write_log(tmp / "log.csv")

@@ -702,7 +702,7 @@ class HromSettings:
 
     posture: str = "thrust"
     posture_pitch_max: float | None = None  # rad; None: from the leg limits (posture_limits)
-    posture_time_constant: float = 0.2  # s
+    posture_time_constant: float = 0.4  # s
     attitude_frequency: float = 25.0  # rad/s, natural frequency of the attitude PD
     attitude_damping: float = 1.0
     com_frequency: float = 10.0  # rad/s, PD of the COM's normal height and lateral offset

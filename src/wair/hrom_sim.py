@@ -4,7 +4,7 @@ The paper designs forces on the VLIP (eqs. 10-18) and claims they "can be seamle
 transferred to the full dynamics". Here the full dynamics are the plant: the HROM rigid body
 of eq. 7 through the generated C (``wair.Hrom``: mass matrix, Coriolis, gravity, foot
 Jacobians, thruster map), driven by the VLIP MPC's forces and thrust on the paper's scenario
-(``wair.simulate.Scenario``), with every limit the VLIP does not see checked and reported.
+(``wair.vlip_sim.Scenario``), with every limit the VLIP does not see checked and reported.
 
 Frames and units: SI, radians (degrees only in the summary's ``*_deg`` fields). World W (z up,
 gravity -z), slope S = W rotated by the slope angle about the world y axis (x up the slope,
@@ -372,7 +372,7 @@ def hrom_columns() -> list[str]:
 
 
 #: Units and frames of the HROM log columns (by name or prefix); the VLIP columns are those of
-#: ``wair.simulate.LOG_COLUMNS`` (x, xdot: the HROM's COM along the slope).
+#: ``wair.vlip_sim.LOG_COLUMNS`` (x, xdot: the HROM's COM along the slope).
 COLUMN_DOC = {
     "p_": "body COM position, m, world",
     "roll, pitch, yaw": "body ZYX Euler angles (the paper's Phi_B), rad",
@@ -406,7 +406,7 @@ class LoopResult:
     """What ``closed_loop`` returns.
 
     ``log``: column -> array, one row per MPC step (state at t, input held over [t, t + dt]),
-    columns ``wair.simulate.LOG_COLUMNS`` then ``hrom_columns()``; ``first_violation``:
+    columns ``wair.vlip_sim.LOG_COLUMNS`` then ``hrom_columns()``; ``first_violation``:
     constraint -> first time (s) it was violated, or None; ``violations``: constraint -> number
     of steps violating it; ``diverged``: the time the run was stopped because the body was lost
     (None if it ran to the end), ``diverged_reason``; ``steps``: gait steps taken;
@@ -425,7 +425,7 @@ class LoopResult:
 
 
 def closed_loop(scenario, settings: HromSettings | None = None, progress=None) -> LoopResult:
-    """The paper's scenario (``wair.simulate.Scenario``) on the HROM.
+    """The paper's scenario (``wair.vlip_sim.Scenario``) on the HROM.
 
     The same MPC, reference and COP rule as the VLIP run (``wair.simulate``): the MPC sees the
     HROM's COM along the slope and the reference at the next ``horizon`` samples; the COP
@@ -438,8 +438,8 @@ def closed_loop(scenario, settings: HromSettings | None = None, progress=None) -
     """
     import time
 
-    from .simulate import LOG_COLUMNS
     from .vlip import Vlip
+    from .vlip_sim import LOG_COLUMNS
 
     scenario.validate()
     settings = HromSettings() if settings is None else settings
@@ -700,7 +700,7 @@ def _finite(x) -> float | None:
 
 
 def run_hrom(scenario=None, settings: HromSettings | None = None, progress=None, compare_vlip: bool = True):
-    """Run ``scenario`` (``wair.simulate.Scenario``, default the paper's) on the HROM.
+    """Run ``scenario`` (``wair.vlip_sim.Scenario``, default the paper's) on the HROM.
 
     Returns an ``HromRun``. Raises ValueError on invalid inputs (``Scenario.validate``) before
     doing anything; never on a run that fails physically: a body that is lost (attitude beyond
@@ -708,7 +708,7 @@ def run_hrom(scenario=None, settings: HromSettings | None = None, progress=None,
     state) stops the run, and the summary names the constraint that bound first. With
     ``compare_vlip`` the VLIP run of the same scenario is made too, for the comparison.
     """
-    from .simulate import Scenario, simulate, summarise
+    from .vlip_sim import Scenario, simulate, summarise
 
     scenario = Scenario() if scenario is None else scenario
     scenario.validate()
@@ -883,7 +883,7 @@ def simulate_hrom(scenario=None, out_dir=None, progress=None, *, figures: bool =
     """``wair simulate --plant hrom``: run ``scenario`` on the HROM and write its outputs.
 
     Returns ``(log, summary)``. With ``out_dir`` (created if missing) it writes ``log.csv``
-    (the VLIP run's columns, ``wair.simulate.LOG_COLUMNS``, for the HROM's COM, then
+    (the VLIP run's columns, ``wair.vlip_sim.LOG_COLUMNS``, for the HROM's COM, then
     ``hrom_columns()``; units in ``COLUMN_DOC``), ``summary.json`` (the VLIP run's fields for
     the HROM run plus ``"hrom"``, see ``hrom_summary``), ``vlip_log.csv`` (the VLIP run of the
     same scenario, the prediction it is compared with) and, with ``figures``, the VLIP run's
@@ -918,7 +918,7 @@ def write_figures(run: HromRun, out_dir, progress=None) -> list[Path]:
     """The VLIP run's figures (from the HROM's log) and ``HROM_FIGURES`` into ``out_dir``."""
     from . import hrom_plots
     from . import plots as vlip_plots
-    from .simulate import Run
+    from .vlip_sim import Run
 
     out = Path(out_dir)
     params = run.scenario.husky_params()
@@ -952,7 +952,7 @@ def write_figures(run: HromRun, out_dir, progress=None) -> list[Path]:
 
 
 def _sweep_one(fields: dict, settings: dict) -> dict:
-    from .simulate import Scenario
+    from .vlip_sim import Scenario
 
     return run_hrom(Scenario(**fields), HromSettings(**settings), compare_vlip=False).summary
 

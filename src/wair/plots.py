@@ -381,7 +381,7 @@ _WRITERS = {
 
 
 def write_figures(run, out_dir: str | Path, progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """Write all figures of ``run`` (a :class:`wair.simulate.Run`) into ``out_dir``; their paths."""
+    """Write all figures of ``run`` (a :class:`wair.vlip_sim.Run`) into ``out_dir``; their paths."""
     out_dir = Path(out_dir)
     params = run.scenario.husky_params()
     paths = []

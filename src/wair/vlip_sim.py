@@ -31,9 +31,7 @@ The log has one row per MPC step, the state at the sample, the force applied ove
 from __future__ import annotations
 
 import math
-import sys
 import time
-import types
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -458,18 +456,3 @@ def summarise(
         "wall_time_s": float(wall_time_s),
         "realtime_factor": float(scenario.steps * scenario.dt / wall_time_s),
     }
-
-
-class _CallableModule(types.ModuleType):
-    """``wair.simulate`` names both this module and its function :func:`simulate`.
-
-    Importing the module makes the package attribute ``wair.simulate`` the module, which would
-    shadow the function ``wair/__init__`` exposes; calling the module runs :func:`simulate`, so
-    ``wair.simulate(...)`` and ``wair.simulate.Scenario`` both work.
-    """
-
-    def __call__(self, *args, **kwargs) -> Run:
-        return simulate(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule

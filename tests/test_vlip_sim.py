@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import wair
-from wair.simulate import LOG_COLUMNS, Scenario, read_log, simulate
+from wair.vlip_sim import LOG_COLUMNS, Scenario, read_log, simulate
 
 M, G, Y0 = 8.0, 9.81, 0.40  # the defaults of data/husky.toml, written here independently
 
@@ -219,12 +219,11 @@ def test_unknown_override():
         simulate(slope=40.0)
 
 
-def test_simulate_name_is_callable_and_a_module():
-    """``wair.simulate(...)`` runs a scenario even after the module ``wair.simulate`` is imported."""
-    import wair.simulate as module
+def test_wair_simulate_is_the_function_after_its_module_is_imported():
+    import wair.vlip_sim
 
-    assert callable(wair.simulate) and wair.simulate.Scenario is Scenario
-    assert module(duration=0.05).summary["steps"] == 5
+    assert wair.simulate is wair.vlip_sim.simulate and wair.Scenario is Scenario
+    assert wair.simulate(duration=0.05).summary["steps"] == 5
 
 
 def test_run_unpacks_to_log_and_summary():
