@@ -1,13 +1,14 @@
 """The HROM closed loop beside the VLIP run: the paper's 10 s climb on both plants.
 
 1. The whole 10 s closed loop on the HROM (``wair.hrom_sim.closed_loop`` on the paper's
-   scenario: 10000 RK4 steps of the generated rigid-body dynamics with the inverse leg
-   kinematics at every stage, 1000 MPC steps, 1000 force-distribution QPs, 1000 thrust
-   allocations), wall time, median of ``PASSES``, split into MPC, controller (distribution,
-   wrench, allocation), plant (RK4) and the rest (gait, legs, checks, log); the target is 20x
-   faster than real time. The same on the VLIP plant (``wair.simulate()``) beside it.
-2. The same HROM loop with the thrusters' limit raised to 30 N, where the allocation never
-   saturates (no allocation QP): how much of the time the paper's thrust shortfall costs.
+   scenario: 10000 RK4 steps of the generated rigid-body dynamics on footholds
+   (``Hrom.foothold_dynamics``: leg inverse kinematics, thruster map and eq. 8 in one C call),
+   1000 MPC steps, 1000 force-distribution QPs, 1000 thrust allocations), wall time, median
+   of ``PASSES``, split into MPC, controller (distribution, wrench, allocation), plant (RK4)
+   and the rest (gait, legs, checks, log); the target is 20x faster than real time. The same
+   on the VLIP plant (``wair.simulate()``) beside it.
+2. The same HROM loop with the thrusters' limit lowered to 20 N (thrust-to-weight 1.02), where
+   the allocation saturates in most steps and solves its QP: what a thrust shortfall costs.
 3. The parts, per call: one RK4 step of the plant, the force-distribution QP, the thrust
    allocation (closed form, and the QP on a saturated wrench), ``Hrom.forward_dynamics``.
 
@@ -109,8 +110,8 @@ def main() -> None:
     vlip = sorted(simulate().summary["wall_time_s"] for _ in range(PASSES))[PASSES // 2]
     print("HROM closed loop ...", flush=True)
     wall, timings, violations = _loop(Scenario())
-    print("HROM closed loop, thrust within the limit ...", flush=True)
-    wall30, timings30, violations30 = _loop(Scenario(params={"thruster_max_thrust": 30.0}))
+    print("HROM closed loop, 20 N thrusters ...", flush=True)
+    wall20, timings20, violations20 = _loop(Scenario(params={"thruster_max_thrust": 20.0}))
     print("parts ...", flush=True)
     per = parts()
 
@@ -130,16 +131,17 @@ def main() -> None:
         f"| VLIP (`wair.simulate()`) | {vlip:.3f} | {10.0 / vlip:.0f} | | | | |",
         f"| HROM (`wair.hrom_sim.closed_loop`) | {wall:.3f} | {10.0 / wall:.1f} | {timings['mpc']:.3f} | "
         f"{timings['controller']:.3f} | {timings['plant']:.3f} | {timings['other']:.3f} |",
-        f"| HROM, thrusters 30 N (no saturation) | {wall30:.3f} | {10.0 / wall30:.1f} | "
-        f"{timings30['mpc']:.3f} | {timings30['controller']:.3f} | {timings30['plant']:.3f} | "
-        f"{timings30['other']:.3f} |",
+        f"| HROM, thrusters 20 N (saturating) | {wall20:.3f} | {10.0 / wall20:.1f} | "
+        f"{timings20['mpc']:.3f} | {timings20['controller']:.3f} | {timings20['plant']:.3f} | "
+        f"{timings20['other']:.3f} |",
         "",
         f"Target {TARGET:g}x real time for the HROM loop: {ok(10.0 / wall)} on the paper's climb "
-        f"({10.0 / wall:.1f}x), {ok(10.0 / wall30)} with the thrust within its limit ({10.0 / wall30:.1f}x).",
+        f"({10.0 / wall:.1f}x); with 20 N thrusters {ok(10.0 / wall20)} ({10.0 / wall20:.1f}x).",
         "",
-        f"Steps with the thrust saturated: {violations['thrust']} of 1000 (20 N thrusters), "
-        f"{violations30['thrust']} of 1000 (30 N). Each saturated step solves the allocation QP; the "
-        "rest of the steps take the closed-form minimum-norm allocation.",
+        f"Steps with the thrust saturated: {violations['thrust']} of 1000 (default "
+        f"{wair.HuskyParams().thruster_max_thrust:g} N "
+        f"thrusters), {violations20['thrust']} of 1000 (20 N). Each saturated step solves the allocation "
+        "QP; the rest of the steps take the closed-form minimum-norm allocation.",
         "",
         "## Parts, per call (us)",
         "",

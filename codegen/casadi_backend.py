@@ -18,7 +18,7 @@ from .common import banner, header, prototype
 PREFIX = "wair_casadi"
 IMPL = f"{PREFIX}_impl"
 
-_UNARY = {sp.sin: cs.sin, sp.cos: cs.cos, sp.tan: cs.tan, sp.exp: cs.exp, sp.log: cs.log}
+_UNARY = {sp.sin: cs.sin, sp.cos: cs.cos, sp.tan: cs.tan, sp.exp: cs.exp, sp.log: cs.log, sp.asin: cs.asin}
 
 
 class _Converter:
@@ -54,6 +54,8 @@ class _Converter:
                 out = cs.power(base, self(exp))
         elif e.func in _UNARY:
             out = _UNARY[e.func](self(e.args[0]))
+        elif e.func == sp.atan2:
+            out = cs.atan2(self(e.args[0]), self(e.args[1]))
         else:
             raise TypeError(f"no CasADi conversion for {e.func.__name__} in {e}")
         self.memo[e] = out

@@ -78,6 +78,8 @@ def all_functions() -> tuple[Function, ...]:
     q_d = _arg(
         "q_d", h.q_d, "[q (6), q_L (12)], q_L = [phi_i, gamma_i (rad), l_i (m)] per leg FR, HR, FL, HL"
     )
+    f_t = _arg("f_t", h.f_thrust, "thruster forces (N, world), FR, HR, FL, HL")
+    feet = _arg("feet", h.feet, "foothold positions (m, world), FR, HR, FL, HL")
     jac = sp.Matrix.vstack(*h.foot_jacobians)
     a, b, c = v.linearisation
     xs = _arg("x", v.x, "[x_com (m), xdot_com (m/s)], slope frame")
@@ -138,7 +140,7 @@ def all_functions() -> tuple[Function, ...]:
         Function(
             "thrust_generalized_force",
             "Generalised force u_e of four thruster forces.",
-            (q, _arg("f_t", h.f_thrust, "thruster forces (N, world), FR, HR, FL, HL"), p),
+            (q, f_t, p),
             (_out("u_e", h.thruster_map * h.f_thrust, "6, N and N m"),),
         ),
         Function(
@@ -159,6 +161,18 @@ def all_functions() -> tuple[Function, ...]:
                 p,
             ),
             (_out("vdot", h.forward_dynamics, "6, m/s^2 and rad/s^2"),),
+        ),
+        Function(
+            "leg_states_from_footholds",
+            "Leg states q_L placing the feet at given footholds, eq. 3 inverted.",
+            (q, feet, p),
+            (_out("q_L", h.leg_states_from_footholds, "12, [phi, gamma (rad), l (m)], FR, HR, FL, HL"),),
+        ),
+        Function(
+            "foothold_dynamics",
+            "vdot on footholds: eq. 8 with q_L from the footholds and u_e = B_t f_t.",
+            (q, vel, f_t, feet, _arg("lam", h.lam, "foot forces (N, world), FR, HR, FL, HL"), p),
+            (_out("vdot", h.foothold_dynamics, "6, m/s^2 and rad/s^2"),),
         ),
         Function(
             "state_derivative",

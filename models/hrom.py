@@ -40,6 +40,7 @@ class Hrom:
         self.lam = _vec("lam", 12)  # foot forces lambda_i, world frame, FR, HR, FL, HL
         self.f_thrust = _vec("ft", 12)  # thruster forces, world frame, FR, HR, FL, HL
         self.wrench = _vec("w", 6)  # [force (N), moment about the COM (N m)], world frame
+        self.feet = _vec("pf", 12)  # foothold positions (m, world), FR, HR, FL, HL
 
     @property
     def q_d(self) -> sp.Matrix:
@@ -148,6 +149,33 @@ class Hrom:
         for i, jac in enumerate(self.foot_jacobians):
             rhs += jac[:, 0:6].T * self.lam[3 * i : 3 * i + 3, 0]
         return cholesky_solve(self.mass_matrix, rhs)
+
+    @cached_property
+    def leg_states_from_footholds(self) -> sp.Matrix:
+        """q_L (12) placing each foot at ``feet`` (m, world): eq. 3 solved for [phi, gamma, l].
+
+        With d = R_B' (p_f - p_B) - l_h = Ry(phi) Rx(gamma) [0, 0, -l]' = l [-cos(gamma) sin(phi),
+        sin(gamma), -cos(gamma) cos(phi)]': l = |d|, gamma = asin(d_y / l) in [-pi/2, pi/2] and
+        phi = atan2(-d_x, -d_z). A foot at its hip (l = 0) has no solution.
+        """
+        out = []
+        for i in range(4):
+            foot = self.feet[3 * i : 3 * i + 3, 0]
+            rel = self.rotation.T * (foot - self.q[0:3, 0]) - self.P.hip_offsets[i, :].T
+            length = sp.sqrt(rel.dot(rel))
+            out += [sp.atan2(-rel[0], -rel[2]), sp.asin(rel[1] / length), length]
+        return sp.Matrix(out)
+
+    @cached_property
+    def foothold_dynamics(self) -> sp.Matrix:
+        """vdot of the body standing on footholds: eq. 8 with q_L from the footholds and u_e = B_t f_t.
+
+        Composes ``leg_states_from_footholds``, the thruster map and ``forward_dynamics``, so a
+        plant with fixed footholds needs one call per evaluation.
+        """
+        legs = dict(zip(self.q_leg, self.leg_states_from_footholds))
+        thrust = dict(zip(self.u_e, self.thruster_map * self.f_thrust))
+        return self.forward_dynamics.xreplace(thrust).xreplace(legs)
 
     @cached_property
     def state_derivative(self) -> sp.Matrix:

@@ -68,6 +68,7 @@ def random_states(rng: np.random.Generator, n: int = N_STATES) -> dict[str, np.n
     s["u_L"] = rng.normal(0, 5, (n, 12))
     s["lam"] = rng.normal(0, 20, (n, 12))
     s["f_t"] = rng.normal(0, 10, (n, 12))
+    s["feet"] = wair.Hrom().foot_positions(s["q_d"]).reshape(n, 12)  # footholds of the leg states
     s["w"] = np.column_stack([rng.normal(0, 20, (n, 3)), rng.normal(0, 2, (n, 3))])
     s["x"] = np.concatenate([q, legs, v, s["qdot_L"]], axis=1)
     s["u"] = np.concatenate([s["u_e"], s["u_L"]], axis=1)
@@ -123,8 +124,11 @@ METHODS = {
     "wrench_generalized_force": ("q", "w"),
     "forward_dynamics": ("q", "v", "u_e", "q_L", "lam"),
     "state_derivative": ("x", "u", "lam"),
+    "leg_states_from_footholds": ("q", "feet"),
+    "foothold_dynamics": ("q", "v", "f_t", "feet", "lam"),
 }
 SIZES = {"q": 6, "v": 6, "q_d": 18, "f_t": 12, "w": 6, "u_e": 6, "q_L": 12, "lam": 12, "x": 36, "u": 18}
+SIZES["feet"] = 12
 
 
 def call(model, method: str, s: dict, index=slice(None), leg: int | str = "HL"):
@@ -577,3 +581,52 @@ def test_bad_backend_and_params_raise() -> None:
 def test_bad_params_raise(kwargs, pattern) -> None:
     with pytest.raises(ValueError, match=pattern):
         wair.HuskyParams(**kwargs)
+
+
+# --------------------------------------------------------------------- footholds (inverse eq. 3)
+@pytest.mark.parametrize("backend", ["sympy", "casadi"])
+def test_leg_states_from_footholds_invert_the_foot_kinematics(backend: str) -> None:
+    """q_L from the feet of random leg states gives the same leg states back (1e-12), and the
+    feet of the recovered states are the footholds (1e-12 m); |gamma| < pi/2 and |phi| < pi."""
+    rng = np.random.default_rng(21)
+    h = wair.Hrom(backend=backend)
+    n = 500
+    q = np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-1.2, 1.2, (n, 3))])
+    q_l = np.tile([0.0, 0.0, 0.4], (n, 4)) + rng.uniform(-1, 1, (n, 12)) * np.tile([0.9, 0.9, 0.15], 4)
+    feet = h.foot_positions(np.hstack([q, q_l])).reshape(n, 12)
+    back = h.leg_states_from_footholds(q, feet)
+    np.testing.assert_allclose(back, q_l, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        h.foot_positions(np.hstack([q, back])).reshape(n, 12), feet, rtol=0, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("backend", ["sympy", "casadi"])
+def test_foothold_dynamics_is_forward_dynamics_on_the_footholds(backend: str) -> None:
+    """One call equals forward_dynamics(q, v, B_t f_t, q_L(footholds), lam) to 1e-10 relative."""
+    rng = np.random.default_rng(22)
+    h = wair.Hrom(backend=backend)
+    n = 300
+    q = np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-1.2, 1.2, (n, 3))])
+    v, f_t, lam = rng.normal(size=(n, 6)), rng.normal(0, 10, (n, 12)), rng.normal(0, 20, (n, 12))
+    q_l = np.tile([0.1, -0.1, 0.4], (n, 4)) + rng.normal(0, 0.1, (n, 12))
+    feet = h.foot_positions(np.hstack([q, q_l])).reshape(n, 12)
+    expected = h.forward_dynamics(q, v, h.thrust_generalized_force(q, f_t), q_l, lam)
+    got = h.foothold_dynamics(q, v, f_t, feet, lam)
+    np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
+
+
+def test_foothold_dynamics_equals_newton_euler_with_foot_wrenches(states) -> None:
+    """wair.Hrom (foot Jacobians of the inverse-kinematics leg states) against NumericHrom (foot
+    forces as COM wrenches, no leg kinematics): q_L to 1e-12, vdot to 1e-8 relative (the numeric
+    thruster map is a central difference, ~1e-10)."""
+    h, n = wair.Hrom(), NumericHrom()
+    np.testing.assert_allclose(
+        h.leg_states_from_footholds(states["q"], states["feet"]),
+        n.leg_states_from_footholds(states["q"], states["feet"]),
+        rtol=0,
+        atol=1e-12,
+    )
+    args = [states[k] for k in ("q", "v", "f_t", "feet", "lam")]
+    a, b = h.foothold_dynamics(*args), n.foothold_dynamics(*args)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * max(1.0, np.abs(b).max()))

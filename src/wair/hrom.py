@@ -41,6 +41,8 @@ class Hrom(Compiled):
         self._wrench_force = k("wrench_generalized_force")
         self._forward_dynamics = k("forward_dynamics")
         self._state_derivative = k("state_derivative")
+        self._leg_states = k("leg_states_from_footholds")
+        self._foothold_dynamics = k("foothold_dynamics")
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), 6x6 (eqs. 7-8): kg on the position block, kg m^2 on the angle block."""
@@ -105,6 +107,18 @@ class Hrom(Compiled):
         the foot forces in N, world frame, legs FR, HR, FL, HL.
         """
         return self._forward_dynamics(q, v, u_e, q_L, lam, self._p)
+
+    def leg_states_from_footholds(self, q: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """q_L (12) that puts the feet at ``feet`` (12, m, world, FR, HR, FL, HL): eq. 3 inverted."""
+        return self._leg_states(q, feet, self._p)
+
+    def foothold_dynamics(
+        self, q: np.ndarray, v: np.ndarray, f_t: np.ndarray, feet: np.ndarray, lam: np.ndarray
+    ) -> np.ndarray:
+        """vdot of the body on footholds ``feet`` (12, m, world) with foot forces ``lam`` and
+        thruster forces ``f_t`` (12 each, N, world): ``forward_dynamics`` with q_L from
+        ``leg_states_from_footholds`` and u_e = ``thrust_generalized_force(q, f_t)``, one call."""
+        return self._foothold_dynamics(q, v, f_t, feet, lam, self._p)
 
     def state_derivative(self, x: np.ndarray, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """xdot = f(x, u, lambda) (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18)."""

@@ -135,8 +135,7 @@ class HromPlant:
             thruster_offsets=p.thruster_offsets @ self.r_bc,
         )
         self.model = Hrom(chart, backend)
-        self._hips_c = [tuple(float(c) for c in row) for row in chart.hip_offsets]
-        self._nominal_leg = np.tile([0.0, 0.0, p.vlip_height], 4)
+        self._hips_c = np.array(chart.hip_offsets, dtype=float)
 
     # ------------------------------------------------------------------ state conversion
 
@@ -216,30 +215,22 @@ class HromPlant:
         kinematics runs on Python floats, the dynamics in the generated C.
         """
         model = self.model
-        # the generated kernels called directly (no wrapper per stage), as wair.simulate does
-        thrust, fdyn, par = model._thrust_force, model._forward_dynamics, model._p
+        # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
+        # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
+        fdyn, par = model._foothold_dynamics, model._p
         f_t = np.ascontiguousarray(f_t, dtype=float)
         lam = np.ascontiguousarray(lam, dtype=float)
-        q_l = self._nominal_leg.copy()
-        legs = [(3 * i, *(float(c) for c in feet[i]), *self._hips_c[i]) for i in stance]
-        sin, cos, sqrt, asin, atan2 = math.sin, math.cos, math.sqrt, math.asin, math.atan2
+        # Legs out of stance carry no force; their feet are put at their nominal place under
+        # the hip in the pose at the start (at leg length y0), so that their kinematics is
+        # regular over the step whatever ``feet`` holds for them.
+        footholds = np.array(feet, dtype=float).reshape(4, 3)
+        rot = self.chart_rotation(x)
+        for i in set(range(4)) - set(stance):
+            footholds[i] = x[:3] + rot @ (self._hips_c[i] - [0.0, 0.0, self.params.vlip_height])
+        footholds = footholds.ravel()
 
         def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-            px, py, pz, roll, pitch, yaw = q.tolist()
-            cr, sr, cp, sp, cy, sy = cos(roll), sin(roll), cos(pitch), sin(pitch), cos(yaw), sin(yaw)
-            r00, r01, r02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
-            r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
-            r20, r21, r22 = -sp, cp * sr, cp * cr
-            for k, fx, fy, fz, hx, hy, hz in legs:
-                dx, dy, dz = fx - px, fy - py, fz - pz
-                bx = r00 * dx + r10 * dy + r20 * dz - hx
-                by = r01 * dx + r11 * dy + r21 * dz - hy
-                bz = r02 * dx + r12 * dy + r22 * dz - hz
-                length = sqrt(bx * bx + by * by + bz * bz)
-                q_l[k] = atan2(-bx, -bz)
-                q_l[k + 1] = asin(by / length)
-                q_l[k + 2] = length
-            return fdyn(q, v, thrust(q, f_t, par), q_l, lam, par)
+            return fdyn(q, v, f_t, footholds, lam, par)
 
         h, hh = float(dt), 0.5 * float(dt)
         h6 = h / 6.0

@@ -249,6 +249,29 @@ class NumericHrom:
         rhs = u_e + legs - self._coriolis(q, v) - self._gravity(q)
         return np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]
 
+    def _leg_states(self, q: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """Eq. 3 inverted: d = R_B' (p_f - p_B) - l_h = l [-c(gamma) s(phi), s(gamma), -c(gamma) c(phi)]."""
+        rot = body_rotation(q[:, 3:6])
+        d = (feet.reshape(-1, 4, 3) - q[:, None, 0:3]) @ rot - self._hips  # (N, 4, 3), body frame
+        length = np.linalg.norm(d, axis=-1)
+        legs = np.stack([np.arctan2(-d[..., 0], -d[..., 2]), np.arcsin(d[..., 1] / length), length], axis=-1)
+        return legs.reshape(-1, 12)
+
+    def _foothold_dynamics(self, q, v, f_t, feet, lam) -> np.ndarray:
+        """Newton-Euler on footholds, without the leg kinematics: each foot force lambda_i at the
+        world point p_f,i is the COM wrench [lambda_i, (p_f,i - p_B) x lambda_i]."""
+        lam = lam.reshape(-1, 4, 3)
+        arms = feet.reshape(-1, 4, 3) - q[:, None, 0:3]
+        wrench = np.concatenate([lam.sum(axis=1), np.cross(arms, lam).sum(axis=1)], axis=1)
+        u_e = np.einsum("nij,nj->ni", self._thruster_map(q), f_t)
+        rhs = (
+            u_e
+            + np.einsum("nij,nj->ni", self._wrench_map(q), wrench)
+            - self._coriolis(q, v)
+            - self._gravity(q)
+        )
+        return np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]
+
     # -- public API (same as wair.Hrom) -------------------------------------------------------
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -326,6 +349,22 @@ class NumericHrom:
         """
         args, b = _states("forward_dynamics", q=(q, 6), v=(v, 6), u_e=(u_e, 6), q_L=(q_L, 12), lam=(lam, 12))
         return _out(self._forward_dynamics(*args), b)
+
+    def leg_states_from_footholds(self, q: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """q_L (12) that puts the feet at ``feet`` (12, m, world, FR, HR, FL, HL): eq. 3 inverted."""
+        (q, feet), b = _states("leg_states_from_footholds", q=(q, 6), feet=(feet, 12))
+        return _out(self._leg_states(q, feet), b)
+
+    def foothold_dynamics(
+        self, q: np.ndarray, v: np.ndarray, f_t: np.ndarray, feet: np.ndarray, lam: np.ndarray
+    ) -> np.ndarray:
+        """vdot of the body on footholds ``feet`` (12, m, world) with foot forces ``lam`` and
+        thruster forces ``f_t`` (12 each, N, world), from Newton-Euler with the foot forces as
+        COM wrenches (no leg kinematics)."""
+        args, b = _states(
+            "foothold_dynamics", q=(q, 6), v=(v, 6), f_t=(f_t, 12), feet=(feet, 12), lam=(lam, 12)
+        )
+        return _out(self._foothold_dynamics(*args), b)
 
     def state_derivative(self, x: np.ndarray, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """xdot = [v, qdot_L, vdot, u_L] (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18).
