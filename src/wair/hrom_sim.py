@@ -646,30 +646,16 @@ class HromRun:
     vlip: object | None = None
 
     def write_log(self, path) -> Path:
-        """All columns of the log as CSV (full float precision)."""
-        path = Path(path)
-        names = list(self.log)
-        cols = [self.log[c] for c in names]
-        with path.open("w", encoding="utf-8", newline="\n") as f:
-            f.write(",".join(names) + "\n")
-            for row in zip(*cols, strict=True):
-                f.write(",".join(_cell(v) for v in row) + "\n")
-        return path
+        """All columns of the log as CSV (full float precision; "nan" where a value does not
+        apply, e.g. a swing foot's cone margin)."""
+        from .vlip_sim import write_csv
+
+        return write_csv(self.log, list(self.log), path)
 
     def write_summary(self, path) -> Path:
-        import json
+        from .vlip_sim import write_json
 
-        path = Path(path)
-        path.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        return path
-
-
-def _cell(v) -> str:
-    if isinstance(v, str):
-        return v
-    if isinstance(v, int | np.integer):
-        return str(int(v))
-    return repr(float(v))  # "nan" where a value does not apply (e.g. a swing foot's cone)
+        return write_json(self.summary, path)
 
 
 def _stats(a: np.ndarray) -> dict:

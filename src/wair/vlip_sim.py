@@ -215,20 +215,31 @@ class Run:
 
     def write_log(self, path: str | Path) -> Path:
         """Write the log as CSV (header row of ``LOG_COLUMNS``, full float precision)."""
-        path = Path(path)
-        cols = [self.log[c] for c in LOG_COLUMNS]
-        with path.open("w", encoding="utf-8", newline="\n") as f:
-            f.write(",".join(LOG_COLUMNS) + "\n")
-            for row in zip(*cols, strict=True):
-                f.write(",".join(_csv_cell(v) for v in row) + "\n")
-        return path
+        return write_csv(self.log, LOG_COLUMNS, path)
 
     def write_summary(self, path: str | Path) -> Path:
-        import json
+        """Write the summary as JSON (no NaN: a value that does not apply is null)."""
+        return write_json(self.summary, path)
 
-        path = Path(path)
-        path.write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-        return path
+
+def write_csv(log: dict[str, np.ndarray], columns, path: str | Path) -> Path:
+    """Write the ``columns`` of ``log`` as CSV: a header row, then one row per entry, floats in
+    full precision, integers and booleans as integers, text as is ("nan" where no value)."""
+    path = Path(path)
+    with path.open("w", encoding="utf-8", newline="\n") as f:
+        f.write(",".join(columns) + "\n")
+        for row in zip(*(log[c] for c in columns), strict=True):
+            f.write(",".join(_csv_cell(v) for v in row) + "\n")
+    return path
+
+
+def write_json(data: dict, path: str | Path) -> Path:
+    """Write ``data`` as indented JSON; NaN and inf are refused."""
+    import json
+
+    path = Path(path)
+    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return path
 
 
 def _csv_cell(v) -> str:
