@@ -200,7 +200,7 @@ def all_functions() -> tuple[Function, ...]:
         Function(
             "vlip_thrust",
             "Thruster forces completing the VLIP motion, eq. 10 with yddot = 0.",
-            (xs, us, cop, _arg("alpha", [v.slope], "slope angle (rad)"), p),
+            (xs, us, cop, _arg("slope", [v.slope], "slope angle alpha (rad)"), p),
             (_out("F", v.thrust, "2, [F_x, F_y] (N), slope frame"),),
         ),
         Function(

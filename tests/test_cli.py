@@ -33,7 +33,20 @@ def _wair_script() -> str:
 
 
 def _leftovers(folder: Path) -> list[str]:
-    return sorted(p.name for p in folder.iterdir()) if folder.exists() else []
+    """What a run left in ``folder``, less the marker that says the folder is wair's."""
+    return sorted(p.name for p in folder.iterdir() if p.name != cli.MARKER) if folder.exists() else []
+
+
+def test_a_folder_wair_did_not_write_is_never_replaced(tmp_path, capsys):
+    theirs = tmp_path / "theirs"
+    (theirs / "sub").mkdir(parents=True)
+    (theirs / "sub" / "thesis.tex").write_text("x")
+    assert cli.main(["simulate", "--duration", "0.05", "--no-figures", "--out", str(theirs)]) == 2
+    assert "was not written by wair" in capsys.readouterr().err
+    assert (theirs / "sub" / "thesis.tex").read_text() == "x" and _leftovers(tmp_path) == ["theirs"]
+    ours = tmp_path / "ours"
+    assert cli.main(["simulate", "--duration", "0.05", "--no-figures", "--out", str(ours)]) == 0
+    assert cli.main(["simulate", "--duration", "0.05", "--no-figures", "--out", str(ours)]) == 0  # replaced
 
 
 @pytest.fixture(scope="module")
@@ -92,6 +105,7 @@ def test_no_figures_and_replacing_an_existing_folder(tmp_path, capsys):
     out = tmp_path / "sim"
     out.mkdir()
     (out / "stale.txt").write_text("old")
+    (out / cli.MARKER).write_text("")  # an earlier run's folder: replaced whole
     assert cli.main(["simulate", "--duration", "0.2", "--no-figures", "--out", str(out)]) == 0
     assert _leftovers(out) == ["log.csv", "summary.json"]
     assert _leftovers(tmp_path) == ["sim"]
@@ -157,6 +171,7 @@ def test_failure_keeps_a_previous_folder(tmp_path, monkeypatch):
     out = tmp_path / "sim"
     out.mkdir()
     (out / "keep.txt").write_text("previous run")
+    (out / cli.MARKER).write_text("")
     monkeypatch.setattr(wair.plots, "write_figures", lambda *a, **k: 1 / 0)
     with pytest.raises(ZeroDivisionError):
         cli.main(["simulate", "--duration", "0.1", "--out", str(out)])

@@ -284,9 +284,10 @@ def test_paper_scenario_keeps_every_limit_but_thrust(paper_run) -> None:
     """The default climb completes with no foot outside its exact cone (1e-6 N), the legs
     inside their length and joint limits, the attitude within its stated bound of the posture
     target (15 deg) and the COM within 5 cm of the reference along the slope and 3 cm of the
-    VLIP's height and plane. Thrust is where the claim breaks: see the next test."""
+    VLIP's height and plane. With the default thrusters (30 N each) the thrust fits too; the
+    next test checks the transfer, and a saturating case is in bench_hrom and the sweep."""
     h = paper_run.summary["hrom"]
-    assert h["completed"] and h["success"], h["failed_constraints"]
+    assert h["completed"] and h["success"] and h["thrust_feasible"], h["failed_constraints"]
     log, p = paper_run.log, wair.HuskyParams()
     for leg in wair.LEGS:
         on = log[f"contact_{leg}"] > 0

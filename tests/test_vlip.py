@@ -133,7 +133,7 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
         (lambda v: v.com_accel(np.zeros((3, 2)), np.zeros((4, 2)), 0.0), r"batch of 4 states, others have 3"),
         (
             lambda v: v.thrust(np.zeros(2), np.zeros(2), 0.0, "steep"),
-            r"argument 'alpha' must be real numbers",
+            r"argument 'slope' must be real numbers",
         ),
         (lambda v: v.discretise(-0.01, x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"dt: expected a positive"),
         (

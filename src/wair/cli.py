@@ -26,7 +26,7 @@ DIR is replaced only then). A progress bar is drawn on stderr when it is a termi
 progress)`` (``out_dir``: the temporary folder to write into; ``progress(done, total)`` or
 None), and ``wair sweep --plant hrom`` to ``wair.hrom_sim.sweep_hrom(scenarios, out_dir,
 progress)``, which returns one summary per scenario (then the table and plot are written here)
-or None (it wrote its outputs itself). Until that module exists, ``--plant hrom`` exits 2.
+or None (it wrote its outputs itself).
 """
 
 from __future__ import annotations
@@ -41,6 +41,8 @@ import time
 from pathlib import Path
 
 EXIT_USAGE = 2
+#: File that marks an output folder as wair's: only such a folder (or an empty one) is replaced.
+MARKER = ".wair-output"
 PLANTS = ("vlip", "hrom")
 
 
@@ -91,6 +93,11 @@ class OutputDir:
         self.path = Path(path).expanduser().absolute()
         if self.path.exists() and not self.path.is_dir():
             raise UsageError(f"--out {path}: exists and is not a folder")
+        if self.path.is_dir() and any(self.path.iterdir()) and not (self.path / MARKER).exists():
+            raise UsageError(
+                f"--out {path}: exists, is not empty and was not written by wair (no {MARKER}); "
+                "choose a new or empty folder"
+            )
         ancestor = self.path.parent
         while not ancestor.exists():
             ancestor = ancestor.parent
@@ -116,13 +123,14 @@ class OutputDir:
             umask = os.umask(0)
             os.umask(umask)
             os.chmod(self.tmp, 0o777 & ~umask)  # mkdtemp's 0700 would outlive the rename
+            (self.tmp / MARKER).write_text("written by wair; a later run with this --out replaces it\n")
         except OSError as err:
             self._cleanup()
             raise UsageError(f"--out {self.path}: cannot write there ({err.strerror or err})") from None
         return self.tmp
 
     def commit(self) -> None:
-        """Move the finished folder into place, replacing an existing one."""
+        """Move the finished folder into place, replacing one an earlier run wrote."""
         old = None
         if self.path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.old-", dir=self.path.parent))
@@ -152,9 +160,12 @@ class OutputDir:
 # ---------------------------------------------------------------------------------- parsing
 def _positive_int(text: str) -> int:
     try:
-        return int(text)
+        value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
 
 
 def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:

@@ -158,10 +158,6 @@ class HromPlant:
         rates = np.linalg.solve(r_wc @ euler_rate_matrix(phi), np.asarray(omega, dtype=float))
         return np.concatenate([np.asarray(p_b, dtype=float), phi, np.asarray(pdot_b, dtype=float), rates])
 
-    def body_euler(self, x: np.ndarray) -> np.ndarray:
-        """The body's own ZYX angles [roll, pitch, yaw] (rad), the paper's Phi_B."""
-        return euler_zyx(self.body_rotation(x))
-
     def leg_states(self, x: np.ndarray, feet: np.ndarray) -> np.ndarray:
         """Physical leg states (4, 3) [phi_i, gamma_i (rad), l_i (m)] reaching ``feet`` (4, 3, world)."""
         r_wb = self.body_rotation(x)

@@ -94,6 +94,7 @@ SMALL_HORIZON = 10  # up to this horizon, ProxSuite gets the one-step settings (
 
 # Defaults (SI units); the module docstring says why.
 LAMBDA_MIN = 5.0  # N, minimum normal force (eq. 18)
+MAX_HORIZON = 1000  # steps; the condensed QP's dense matrices grow with its square
 LAMBDA_X_MAX = 200.0  # N, |lambda_x| bound
 LAMBDA_Y_MAX = 200.0  # N, lambda_y upper bound
 Q_POSITION = 1e6  # 1/m^2
@@ -228,6 +229,8 @@ class Mpc:
         if not isinstance(vlip, Vlip):
             raise ValueError(f"vlip: expected a wair.Vlip, got {type(vlip).__name__}")
         _check_int("horizon", horizon, 1)
+        if horizon > MAX_HORIZON:
+            raise ValueError(f"horizon: expected at most {MAX_HORIZON} steps, got {horizon}")
         _check_int("max_iter", max_iter, 1)
         if discretisation not in DISCRETISATIONS:
             raise ValueError(f"discretisation: expected one of {DISCRETISATIONS}, got {discretisation!r}")

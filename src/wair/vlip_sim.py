@@ -108,6 +108,8 @@ class Scenario:
             or self.horizon < 1
         ):
             raise ValueError(f"horizon: expected an integer >= 1, got {self.horizon!r}")
+        if self.horizon > _mpc.MAX_HORIZON:
+            raise ValueError(f"horizon: expected at most {_mpc.MAX_HORIZON} steps, got {self.horizon}")
         real("dt", 0.0, low_open=True)
         real("duration", 0.0, low_open=True)
         if self.duration < self.dt * (1 - 1e-9):
@@ -122,7 +124,9 @@ class Scenario:
             )
         real("plant_dt", 0.0, low_open=True)
         if self.plant_dt > self.dt:
-            raise ValueError(f"plant_dt: expected at most dt = {self.dt} s, got {self.plant_dt} s")
+            raise ValueError(
+                f"dt: expected at least the plant step plant_dt = {self.plant_dt} s, got {self.dt} s"
+            )
         if self.dt / self.plant_dt > 1e4:
             raise ValueError(f"plant_dt: more than 1e4 plant steps per MPC step ({self.plant_dt} s)")
         for name in ("v_initial", "v_final", "x0"):
