@@ -99,6 +99,7 @@ from .hrom_control import (
     world_angular_velocity,
 )
 from .params import LEGS, HuskyParams
+from .vlip_sim import stats, write_csv, write_json
 
 
 class HromPlant:
@@ -644,27 +645,10 @@ class HromRun:
     def write_log(self, path) -> Path:
         """All columns of the log as CSV (full float precision; "nan" where a value does not
         apply, e.g. a swing foot's cone margin)."""
-        from .vlip_sim import write_csv
-
         return write_csv(self.log, list(self.log), path)
 
     def write_summary(self, path) -> Path:
-        from .vlip_sim import write_json
-
         return write_json(self.summary, path)
-
-
-def _stats(a: np.ndarray) -> dict:
-    a = np.asarray(a, dtype=float)
-    a = a[np.isfinite(a)]
-    if a.size == 0:
-        return {"mean": None, "median": None, "p99": None, "max": None}
-    return {
-        "mean": float(a.mean()),
-        "median": float(np.median(a)),
-        "p99": float(np.percentile(a, 99)),
-        "max": float(a.max()),
-    }
 
 
 def _finite(x) -> float | None:
@@ -819,7 +803,7 @@ def hrom_summary(
             "max_friction_use": _finite(np.nanmax(use)),
             "min_normal_force_N": _finite(np.nanmin(np.where(contact, normals, np.nan))),
             "distribution_max_residual": float(np.max(log["dist_residual"])),
-            "distribution_time_us": _stats(log["dist_solve_us"]),
+            "distribution_time_us": stats(log["dist_solve_us"]),
         },
         "thrust": {
             "limit_per_thruster_N": f_max,
@@ -831,7 +815,7 @@ def hrom_summary(
             "saturated_fraction": float(loop.violations["thrust"] / max(len(t), 1)),
             "max_total_N": float(totals.max()),
             "max_wrench_residual": float(np.max(log["alloc_residual"])),
-            "allocation_time_us": _stats(log["alloc_solve_us"]),
+            "allocation_time_us": stats(log["alloc_solve_us"]),
         },
         "com": {
             "tracking_max_abs_m": float(np.abs(x_err).max()),

@@ -381,8 +381,12 @@ def simulate(
     return Run(scenario, log, summary, qps)
 
 
-def _stats(a: np.ndarray) -> dict:
+def stats(a: np.ndarray) -> dict:
+    """Mean, median, p99 and max of the finite entries of ``a`` (None for each if there are none)."""
     a = np.asarray(a, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return {"mean": None, "median": None, "p99": None, "max": None}
     return {
         "mean": float(a.mean()),
         "median": float(np.median(a)),
@@ -437,7 +441,7 @@ def summarise(
         "failure_statuses": {str(k): int(c) for k, c in zip(kinds, counts, strict=True)},
         "fallbacks": {"plan": int((fb == "plan").sum()), "hold": int((fb == "hold").sum())},
         "relinearisations": int(np.sum(log["relinearised"])),
-        "solve_time_us": _stats(log["solve_us"]),
+        "solve_time_us": stats(log["solve_us"]),
         "iterations": {"mean": float(np.mean(log["iterations"])), "max": int(np.max(log["iterations"]))},
         "tracking": {
             "position_rmse_m": float(np.sqrt(np.mean(ex**2))),
