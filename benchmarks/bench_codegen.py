@@ -22,6 +22,8 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _report import write_result  # noqa: E402
+
 from codegen import sympy_backend  # noqa: E402
 from models.functions import all_functions  # noqa: E402
 
@@ -114,11 +116,7 @@ def main() -> None:
         f"| bare C M+h, after `sympy.simplify` + CSE | {simp_ns:.0f} ns/call ({simp_ns / raw_ns:.2f}x) |",
         f"| time spent in `sympy.simplify` on M and h | {simplify_s:.1f} s |",
     ]
-    text = "\n".join(lines)
-    print(text)
-    results = ROOT / "benchmarks" / "results"
-    results.mkdir(parents=True, exist_ok=True)
-    (results / "codegen.md").write_text(text + "\n")
+    write_result("codegen.md", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -43,6 +43,8 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from _report import write_result  # noqa: E402
+
 import wair  # noqa: E402
 from codegen.casadi_backend import _casadi_function  # noqa: E402
 from models.functions import all_functions  # noqa: E402
@@ -371,11 +373,7 @@ def main() -> None:
         f"Setup (symbolic model, lambdify, CasADi SX) {setup_s:.1f} s; whole run "
         f"{time.perf_counter() - t_start:.0f} s.",
     ]
-    text = "\n".join(lines)
-    print(text)
-    results_dir = ROOT / "benchmarks" / "results"
-    results_dir.mkdir(parents=True, exist_ok=True)
-    (results_dir / "dynamics.md").write_text(text + "\n")
+    write_result("dynamics.md", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -21,29 +21,17 @@ from __future__ import annotations
 import os
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
+from _report import RESULTS, cpu
 
 import wair
 from wair.hrom_control import ForceDistribution, ThrustAllocator, rotation_zyx, slope_rotation
 from wair.hrom_sim import HromPlant, closed_loop
 from wair.vlip_sim import Scenario, simulate
 
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "benchmarks" / "results"
 PASSES = 5
 TARGET = 20.0  # x real time
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _loop(scenario: Scenario) -> tuple[float, dict, dict]:
@@ -121,7 +109,7 @@ def main() -> None:
     lines = [
         "# HROM closed loop",
         "",
-        f"Machine: {_cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"Machine: {cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"NumPy {np.__version__}. Medians of {PASSES} passes; `python benchmarks/bench_hrom.py`.",
         "",
         "## The paper's 10 s climb (40 deg, mu 0.5, horizon 5, dt 0.01 s, RK4 at 1 kHz)",

@@ -35,26 +35,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _report import RESULTS, cpu
 
 import wair
 from wair.vlip_sim import simulate
 
-ROOT = Path(__file__).resolve().parent.parent
-
-RESULTS = ROOT / "benchmarks" / "results"
 PASSES = 9
 HORIZONS = (5, 10, 20, 50, 100)
 TARGETS = {"median_us": 20.0, "p99_us": 60.0, "iterations": 10, "force_N": 1e-6, "realtime": 50.0}
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _stats(us: np.ndarray) -> tuple[float, float, float]:
@@ -347,7 +335,7 @@ def main() -> None:
     lines = [
         "# MPC benchmark (`benchmarks/bench_mpc.py`)",
         "",
-        f"Machine: {_cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
+        f"Machine: {cpu()}, {os.cpu_count()} cores, Python {platform.python_version()}, "
         f"NumPy {np.__version__}, ProxSuite {__import__('proxsuite').__version__}. "
         f"Times in microseconds; medians over {PASSES} passes where stated.",
         "",
