@@ -681,6 +681,9 @@ def run_hrom(scenario=None, settings: HromSettings | None = None, progress=None,
     summary["plant"] = "hrom"
     summary["realtime_factor"] = float(n * scenario.dt / loop.wall_time_s)
     summary["hrom"] = hrom_summary(scenario, settings, loop, params, vlip_run.log if vlip_run else None)
+    # On the HROM a step is over capacity when one thruster saturates, not only when the total
+    # eq. 10 thrust exceeds the four thrusters' sum (the VLIP run's test).
+    summary["thrust_N"]["steps_over_capacity"] = int(summary["hrom"]["thrust"]["saturated_steps"])
     return HromRun(scenario, settings, log, summary, loop, vlip_run)
 
 
