@@ -19,8 +19,9 @@ ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
 
 
-def _codegen(out: Path) -> None:
-    env = dict(os.environ, PYTHONHASHSEED="0")
+def _codegen(out: Path, hash_seed: str = "0") -> None:
+    """``python -m codegen --out out`` with the given PYTHONHASHSEED (``make codegen`` uses 0)."""
+    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
     subprocess.run(
         [sys.executable, "-m", "codegen", "--out", str(out)],
         cwd=ROOT,
@@ -60,14 +61,7 @@ def test_committed_generated_code_is_fresh(fresh: Path) -> None:
 
 
 def test_codegen_is_byte_identical_across_runs_and_hash_seeds(fresh: Path, tmp_path: Path) -> None:
-    env = dict(os.environ, PYTHONHASHSEED="12345")
-    subprocess.run(
-        [sys.executable, "-m", "codegen", "--out", str(tmp_path)],
-        cwd=ROOT,
-        env=env,
-        check=True,
-        capture_output=True,
-    )
+    _codegen(tmp_path, hash_seed="12345")
     assert _tree(tmp_path) == _tree(fresh)
 
 
