@@ -155,15 +155,17 @@ class Hrom:
         """q_L (12) placing each foot at ``feet`` (m, world): eq. 3 solved for [phi, gamma, l].
 
         With d = R_B' (p_f - p_B) - l_h = Ry(phi) Rx(gamma) [0, 0, -l]' = l [-cos(gamma) sin(phi),
-        sin(gamma), -cos(gamma) cos(phi)]': l = |d|, gamma = asin(d_y / l) in [-pi/2, pi/2] and
-        phi = atan2(-d_x, -d_z). A foot at its hip (l = 0) has no solution.
+        sin(gamma), -cos(gamma) cos(phi)]': l = |d|, gamma = atan2(d_y, |(d_x, d_z)|) in
+        [-pi/2, pi/2] (asin(d_y / l) in exact arithmetic, but never outside its domain by
+        rounding) and phi = atan2(-d_x, -d_z). A foot at its hip (l = 0) has no solution.
         """
         out = []
         for i in range(4):
             foot = self.feet[3 * i : 3 * i + 3, 0]
             rel = self.rotation.T * (foot - self.q[0:3, 0]) - self.P.hip_offsets[i, :].T
             length = sp.sqrt(rel.dot(rel))
-            out += [sp.atan2(-rel[0], -rel[2]), sp.asin(rel[1] / length), length]
+            sagittal = sp.sqrt(rel[0] ** 2 + rel[2] ** 2)
+            out += [sp.atan2(-rel[0], -rel[2]), sp.atan2(rel[1], sagittal), length]
         return sp.Matrix(out)
 
     @cached_property
