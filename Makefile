@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-BUILD_INPUTS := pyproject.toml setup.py src/wair/_ext.c $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
+BUILD_INPUTS := pyproject.toml setup.py src/wair/kernels/_ext.c $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
 
 .PHONY: all sim test bench codegen lint format clean
 
@@ -16,7 +16,7 @@ $(VENV)/created:
 	$(PIP) install --quiet --upgrade pip
 	touch $@
 
-# The runtime: compiles generated/ into wair._ext (needs only a C compiler and NumPy headers).
+# The runtime: compiles generated/ into wair.kernels._ext (needs only a C compiler and NumPy headers).
 $(VENV)/runtime: $(VENV)/created $(BUILD_INPUTS)
 	$(PIP) install --quiet -e .
 	touch $@

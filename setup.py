@@ -1,4 +1,4 @@
-"""Builds the extension ``wair._ext`` from the committed C in ``generated/``.
+"""Builds the extension ``wair.kernels._ext`` from the committed C in ``generated/``.
 
 Only a C compiler and NumPy's headers are needed: SymPy and CasADi are not used at build time.
 """
@@ -15,8 +15,8 @@ GENERATED = [
 setup(
     ext_modules=[
         Extension(
-            "wair._ext",
-            sources=["src/wair/_ext.c", *GENERATED],
+            "wair.kernels._ext",
+            sources=["src/wair/kernels/_ext.c", *GENERATED],
             include_dirs=["generated", numpy.get_include()],
             extra_compile_args=["-O3", "-fno-math-errno", "-std=c99"],
         )

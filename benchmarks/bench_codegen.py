@@ -1,6 +1,6 @@
 """Code generation: time of `python -m codegen`, and what `sympy.simplify` does to the C.
 
-Emits M and h (the `mass_matrix_and_bias` function) twice with the SymPy backend, once from
+Emits M and h (the `mass_matrix_and_bias` function) twice with the SymPy emitter, once from
 the raw expressions (what `make codegen` does) and once after `sympy.simplify`, compiles both
 with the same flags into one C timing harness, and reports ns per call (median of 15 runs of
 200000 calls each) and the time simplify takes. Run from the repository root.
@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 
 from _report import write_result  # noqa: E402
 
-from codegen import sympy_backend  # noqa: E402
+from codegen import sympy_emitter  # noqa: E402
 from models.functions import all_functions  # noqa: E402
 
 HARNESS = r"""
@@ -57,7 +57,7 @@ int main(void) {
 
 
 def _time_variant(fn, folder: Path) -> float:
-    files, _ = sympy_backend.emit((fn,), "benchmark")
+    files, _ = sympy_emitter.emit((fn,), "benchmark")
     for rel, text in files.items():
         (folder / rel).parent.mkdir(parents=True, exist_ok=True)
         (folder / rel).write_text(text)
@@ -111,7 +111,7 @@ def main() -> None:
         "",
         "| step | result |",
         "| --- | --- |",
-        f"| `python -m codegen` from clean (all functions, both backends) | {codegen_s:.1f} s |",
+        f"| `python -m codegen` from clean (all functions, both emitters) | {codegen_s:.1f} s |",
         f"| bare C M+h, raw expressions + CSE (what `make codegen` emits) | {raw_ns:.0f} ns/call |",
         f"| bare C M+h, after `sympy.simplify` + CSE | {simp_ns:.0f} ns/call ({simp_ns / raw_ns:.2f}x) |",
         f"| time spent in `sympy.simplify` on M and h | {simplify_s:.1f} s |",

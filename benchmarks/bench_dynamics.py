@@ -1,9 +1,9 @@
 """Dynamics evaluation: M(q), h(q, v) and both, through six implementations side by side.
 
-Implementations: the generated C through ``wair.Hrom`` (SymPy and CasADi backends), the NumPy
+Implementations: the generated C through ``wair.Hrom`` (SymPy and CasADi emitters), the NumPy
 reference ``wair.numeric``, ``sympy.lambdify`` of the same symbolic M and h
 (``models.hrom.Hrom``, parameters substituted by the default numbers), a CasADi ``Function``
-built from the same symbolic model (``codegen.casadi_backend._casadi_function``), and
+built from the same symbolic model (``codegen.casadi_emitter._casadi_function``), and
 Pinocchio's ``crba`` + ``nonLinearEffects`` on a translation + spherical-ZYX free body.
 
 Two measurements per (function, implementation):
@@ -46,11 +46,11 @@ sys.path.insert(0, str(ROOT))
 from _report import write_result  # noqa: E402
 
 import wair  # noqa: E402
-from codegen.casadi_backend import _casadi_function  # noqa: E402
+from codegen.casadi_emitter import _casadi_function  # noqa: E402
 from models.functions import all_functions  # noqa: E402
 from models.hrom import Hrom as SymbolicHrom  # noqa: E402
 from models.parameters import Params  # noqa: E402
-from wair.numeric import NumericHrom  # noqa: E402
+from wair.dynamics.numeric import NumericHrom  # noqa: E402
 
 N_CALLS = 20_000
 N_WARMUP = 2_000

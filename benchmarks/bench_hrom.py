@@ -1,6 +1,6 @@
 """The HROM closed loop beside the VLIP run: the paper's 10 s climb on both plants.
 
-1. The whole 10 s closed loop on the HROM (``wair.hrom_sim.closed_loop`` on the paper's
+1. The whole 10 s closed loop on the HROM (``wair.sim.hrom.closed_loop`` on the paper's
    scenario: 10000 RK4 steps of the generated rigid-body dynamics on footholds
    (``Hrom.foothold_dynamics``: leg inverse kinematics, thruster map and eq. 8 in one C call),
    1000 MPC steps, 1000 force-distribution QPs, 1000 thrust allocations), wall time, median
@@ -26,9 +26,9 @@ import numpy as np
 from _report import RESULTS, cpu
 
 import wair
-from wair.hrom_control import ForceDistribution, ThrustAllocator, rotation_zyx, slope_rotation
-from wair.hrom_sim import HromPlant, closed_loop
-from wair.vlip_sim import Scenario, simulate
+from wair.control.hrom import ForceDistribution, ThrustAllocator, rotation_zyx, slope_rotation
+from wair.sim.hrom import HromPlant, closed_loop
+from wair.sim.vlip import Scenario, simulate
 
 PASSES = 5
 TARGET = 20.0  # x real time
@@ -117,7 +117,7 @@ def main() -> None:
         "| plant | wall time (s) | x real time | MPC (s) | controller (s) | plant RK4 (s) | rest (s) |",
         "| --- | --- | --- | --- | --- | --- | --- |",
         f"| VLIP (`wair.simulate()`) | {vlip:.3f} | {10.0 / vlip:.0f} | | | | |",
-        f"| HROM (`wair.hrom_sim.closed_loop`) | {wall:.3f} | {10.0 / wall:.1f} | {timings['mpc']:.3f} | "
+        f"| HROM (`wair.sim.hrom.closed_loop`) | {wall:.3f} | {10.0 / wall:.1f} | {timings['mpc']:.3f} | "
         f"{timings['controller']:.3f} | {timings['plant']:.3f} | {timings['other']:.3f} |",
         f"| HROM, thrusters 20 N (saturating) | {wall20:.3f} | {10.0 / wall20:.1f} | "
         f"{timings20['mpc']:.3f} | {timings20['controller']:.3f} | {timings20['plant']:.3f} | "

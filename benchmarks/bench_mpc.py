@@ -18,8 +18,8 @@ All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 
    solver takes (1e-9 where it has one); agreement against the exact solutions.
 4. The whole 10 s closed-loop run (``wair.simulate()``, plant and MPC), wall time, median of
    ``PASSES``; the target is 50x faster than real time.
-5. The step time against the horizon (5 to 100) for ProxSuite's dense backend (condensed QP,
-   2N variables: the dense factorisation grows with the cube of N) and its sparse backend
+5. The step time against the horizon (5 to 100) for ProxSuite's dense qp_form (condensed QP,
+   2N variables: the dense factorisation grows with the cube of N) and its sparse qp_form
    (uncondensed QP, 4N variables and 2N dynamics equalities: linear in N): 2 s runs with the
    velocity step at 1 s. Plot: ``benchmarks/results/mpc_horizon.png``.
 
@@ -38,7 +38,7 @@ import numpy as np
 from _report import RESULTS, cpu
 
 import wair
-from wair.vlip_sim import simulate
+from wair.sim.vlip import simulate
 
 PASSES = 9
 HORIZONS = (5, 10, 20, 50, 100)
@@ -68,8 +68,8 @@ def exact_solutions(qps) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- 2. wair step
-def wair_steps(run, exact: np.ndarray, backend: str = "dense") -> dict:
-    sc = dataclasses.replace(run.scenario, backend=backend)
+def wair_steps(run, exact: np.ndarray, qp_form: str = "dense") -> dict:
+    sc = dataclasses.replace(run.scenario, qp_form=qp_form)
     log = run.log
     inputs = [
         (np.array([log["x"][k], log["xdot"][k]]), sc.reference_window(k), log["x_cop"][k])
@@ -279,18 +279,18 @@ def solver_clarabel(k, qp, st):
 # ---------------------------------------------------------------------------------- 5. horizon
 def horizon_scaling() -> list[dict]:
     rows = []
-    for backend in ("dense", "sparse"):
+    for qp_form in ("dense", "sparse"):
         for n in HORIZONS:
             meds, p99s, its, itmax, fails = [], [], [], 0, 0
             for _ in range(3):
-                s = simulate(horizon=n, backend=backend, duration=2.0, t_step=1.0).summary
+                s = simulate(horizon=n, qp_form=qp_form, duration=2.0, t_step=1.0).summary
                 meds.append(s["solve_time_us"]["median"])
                 p99s.append(s["solve_time_us"]["p99"])
                 its.append(s["iterations"]["mean"])
                 itmax = max(itmax, s["iterations"]["max"])
                 fails += s["qp_failures"]
             rows.append(
-                {"backend": backend, "horizon": n, "median": float(np.median(meds)),
+                {"qp_form": qp_form, "horizon": n, "median": float(np.median(meds)),
                  "p99": float(np.median(p99s)), "it_mean": float(np.mean(its)), "it_max": itmax,
                  "fails": fails}
             )  # fmt: skip
@@ -304,16 +304,16 @@ def horizon_plot(rows: list[dict], path: Path) -> None:
     fig = Figure(figsize=(7.5, 5.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    for backend, color in (("dense", "tab:blue"), ("sparse", "tab:orange")):
-        rs = [r for r in rows if r["backend"] == backend]
+    for qp_form, color in (("dense", "tab:blue"), ("sparse", "tab:orange")):
+        rs = [r for r in rows if r["qp_form"] == qp_form]
         n = np.array([r["horizon"] for r in rs])
         label = (
-            "dense (condensed, 2N variables)" if backend == "dense" else "sparse (uncondensed, 4N variables)"
+            "dense (condensed, 2N variables)" if qp_form == "dense" else "sparse (uncondensed, 4N variables)"
         )
         ax.loglog(n, [r["median"] for r in rs], "o-", color=color, label=f"{label}: median")
         ax.loglog(n, [r["p99"] for r in rs], "s--", color=color, ms=4, alpha=0.7, label=f"{label}: p99")
     n = np.array(HORIZONS, dtype=float)
-    dense_med = [r["median"] for r in rows if r["backend"] == "dense"]
+    dense_med = [r["median"] for r in rows if r["qp_form"] == "dense"]
     top = n[n >= 20]
     ax.loglog(
         top, dense_med[-1] * (top / n[-1]) ** 3, ":", color="0.4", label="~ N^3 (through dense at N = 100)"
@@ -347,7 +347,7 @@ def main() -> None:
 
     print("wair MPC steps ...", flush=True)
     w = wair_steps(run, exact)
-    ws = wair_steps(run, exact, backend="sparse")
+    ws = wair_steps(run, exact, qp_form="sparse")
 
     def ok(value, target):
         return "yes" if value <= target else "NO"
@@ -355,7 +355,7 @@ def main() -> None:
     lines += [
         "## One whole MPC step through the wair API (update + ProxSuite solve + u_0), horizon 5",
         "",
-        "| backend | median | p99 | max | mean | iterations mean / max | max abs(u_0 - exact), N | 1st |",
+        "| qp_form | median | p99 | max | mean | iterations mean / max | max abs(u_0 - exact), N | 1st |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for name, r in (("dense (default)", w), ("sparse", ws)):
@@ -428,12 +428,12 @@ def main() -> None:
     lines += [
         "## Step time against the horizon (2 s runs, velocity step at 1 s; median of 3 runs)",
         "",
-        "| backend | horizon | median | p99 | iterations mean / max | QP failures |",
+        "| qp_form | horizon | median | p99 | iterations mean / max | QP failures |",
         "| --- | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
-            f"| {r['backend']} | {r['horizon']} | {r['median']:.0f} | {r['p99']:.0f} | "
+            f"| {r['qp_form']} | {r['horizon']} | {r['median']:.0f} | {r['p99']:.0f} | "
             f"{r['it_mean']:.1f} / {r['it_max']} | {r['fails']} |"
         )
     horizon_plot(rows, RESULTS / "mpc_horizon.png")

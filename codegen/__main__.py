@@ -15,7 +15,7 @@ from pathlib import Path
 from models.functions import all_functions
 from models.parameters import Params, layout
 
-from . import casadi_backend, registry, sympy_backend
+from . import casadi_emitter, registry, sympy_emitter
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -38,10 +38,10 @@ def generate() -> dict[str, str]:
     functions = all_functions()
     digest = source_hash()
     files, ops = {}, {}
-    sym_files, ops["sympy"] = sympy_backend.emit(functions, digest)
+    sym_files, ops["sympy"] = sympy_emitter.emit(functions, digest)
     files.update(sym_files)
     with tempfile.TemporaryDirectory() as work:
-        cas_files, ops["casadi"] = casadi_backend.emit(functions, digest, work)
+        cas_files, ops["casadi"] = casadi_emitter.emit(functions, digest, work)
     files.update(cas_files)
     files["wair_registry.h"] = registry.registry_header(functions, digest)
     files[".gitattributes"] = "* linguist-generated=true\n"

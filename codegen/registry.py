@@ -6,9 +6,9 @@ import json
 
 from models.functions import Function
 
-from .casadi_backend import PREFIX as CASADI
+from .casadi_emitter import PREFIX as CASADI
 from .common import banner
-from .sympy_backend import PREFIX as SYMPY
+from .sympy_emitter import PREFIX as SYMPY
 
 MAX_IN, MAX_OUT = 8, 4
 
@@ -21,7 +21,7 @@ def _kernel(prefix: str, fn: Function) -> str:
 
 
 def registry_header(functions: tuple[Function, ...], source_hash: str) -> str:
-    """``wair_registry.h``: a table describing every function and pointing at both backends.
+    """``wair_registry.h``: a table describing every function and pointing at both emitters.
 
     Included by exactly one translation unit (the runtime extension); it defines statics.
     """
@@ -71,7 +71,7 @@ def manifest(
                 "doc": fn.doc,
                 "inputs": [{"name": a.name, "size": a.size, "doc": a.doc} for a in fn.inputs],
                 "outputs": [{"name": o.name, "shape": list(o.shape), "doc": o.doc} for o in fn.outputs],
-                "ops": {backend: counts[fn.name] for backend, counts in sorted(ops.items())},
+                "ops": {emitter: counts[fn.name] for emitter, counts in sorted(ops.items())},
             }
             for fn in functions
         ],

@@ -1,6 +1,6 @@
 """The functions that ``codegen`` emits: names, argument layouts, units, and their equations.
 
-Every backend emits each function with the same name and the same flat C signature,
+Every emitter emits each function with the same name and the same flat C signature,
 ``void <prefix>_<name>(const double *in_1, ..., double *out_1, ...)``, arguments in the order
 listed here. Matrices are flattened row-major.
 """

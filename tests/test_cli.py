@@ -16,8 +16,8 @@ from PIL import Image
 
 import wair
 from wair import cli
-from wair.plots import FIGURES
-from wair.vlip_sim import LOG_COLUMNS, read_log
+from wair.report.vlip_figures import FIGURES
+from wair.sim.vlip import LOG_COLUMNS, read_log
 
 REQUIRED_LOG = ("t", "x", "xdot", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lambda_y", "F_x", "F_y",
                 "solve_us", "iterations", "status")  # fmt: skip
@@ -153,12 +153,12 @@ def test_read_only_parent(tmp_path, capsys):
 
 
 def test_failure_midway_leaves_nothing(tmp_path, monkeypatch):
-    import wair.plots
+    import wair.report.vlip_figures
 
     def boom(*args, **kwargs):
         raise RuntimeError("figure failed")
 
-    monkeypatch.setattr(wair.plots, "write_figures", boom)
+    monkeypatch.setattr(wair.report.vlip_figures, "write_figures", boom)
     out = tmp_path / "new" / "sim"
     with pytest.raises(RuntimeError, match="figure failed"):
         cli.main(["simulate", "--duration", "0.1", "--out", str(out)])
@@ -166,13 +166,13 @@ def test_failure_midway_leaves_nothing(tmp_path, monkeypatch):
 
 
 def test_failure_keeps_a_previous_folder(tmp_path, monkeypatch):
-    import wair.plots
+    import wair.report.vlip_figures
 
     out = tmp_path / "sim"
     out.mkdir()
     (out / "keep.txt").write_text("previous run")
     (out / cli.MARKER).write_text("")
-    monkeypatch.setattr(wair.plots, "write_figures", lambda *a, **k: 1 / 0)
+    monkeypatch.setattr(wair.report.vlip_figures, "write_figures", lambda *a, **k: 1 / 0)
     with pytest.raises(ZeroDivisionError):
         cli.main(["simulate", "--duration", "0.1", "--out", str(out)])
     assert _leftovers(tmp_path) == ["sim"] and _leftovers(out) == ["keep.txt"]
@@ -214,20 +214,6 @@ def test_help_and_no_command(capsys):
 
 
 # ---------------------------------------------------------------------------------- HROM hook
-def _without_hrom(monkeypatch):
-    monkeypatch.setitem(sys.modules, "wair.hrom_sim", None)  # import raises ModuleNotFoundError
-    monkeypatch.delattr(wair, "hrom_sim", raising=False)
-
-
-def test_plant_hrom_missing_exits_2(tmp_path, capsys, monkeypatch):
-    _without_hrom(monkeypatch)
-    for cmd in (["simulate"], ["sweep", "--slopes", "0,10"]):
-        assert cli.main([*cmd, "--plant", "hrom", "--out", str(tmp_path / "o")]) == 2
-        err = capsys.readouterr().err
-        assert err.count("\n") == 1 and "hrom" in err
-    assert _leftovers(tmp_path) == []
-
-
 def test_plant_hrom_runs_the_scenario_on_the_hrom(tmp_path, capsys):
     out = tmp_path / "h"
     args = [
@@ -297,7 +283,7 @@ def test_sweep_bad_mu(tmp_path, capsys):
 
 
 def test_parse_slopes():
-    from wair.sweep import parse_slopes
+    from wair.sim.sweep import parse_slopes
 
     assert parse_slopes("0:90:10") == [float(v) for v in range(0, 91, 10)]
     assert parse_slopes("0:45:20") == [0.0, 20.0, 40.0]

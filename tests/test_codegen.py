@@ -1,4 +1,4 @@
-"""The generated C: fresh, deterministic, self-contained, and the two backends agree."""
+"""The generated C: fresh, deterministic, self-contained, and the two emitters agree."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import wair
-from wair import _ext
+from wair.kernels import _ext
 
 ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
@@ -148,7 +148,7 @@ def _random_args(kernel: _ext.Kernel, rng: np.random.Generator, batch: int | Non
 
 
 @pytest.mark.parametrize("name", _ext.names())
-def test_backends_agree_on_every_function(name: str) -> None:
+def test_emitters_agree_on_every_function(name: str) -> None:
     """SymPy and CasADi C agree to 1e-12 (relative to the output's scale) on 200 random inputs."""
     rng = np.random.default_rng(7)
     sym, cas = _ext.kernel(name, "sympy"), _ext.kernel(name, "casadi")

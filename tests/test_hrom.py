@@ -1,8 +1,8 @@
-"""The generated HROM (``wair.Hrom``, both backends) is right.
+"""The generated HROM (``wair.Hrom``, both emitters) is right.
 
 It is held against three independent references: the first-principles NumPy model
 (``wair.numeric``), Pinocchio's rigid-body algorithms, and finite differences / work
-balances of its own outputs. Backends are held against each other, batches against loops.
+balances of its own outputs. Emitters are held against each other, batches against loops.
 
 Tolerances are stated in each test. Unless a test says otherwise, "to tol" means, per state,
 ``max |actual - expected| <= tol * max(1, max |expected|)`` over the entries of that state's
@@ -19,10 +19,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import wair
-from wair.numeric import NumericHrom, body_rotation, euler_rate_matrix
+from wair.dynamics.numeric import NumericHrom, body_rotation, euler_rate_matrix
 
 N_STATES = 1000
-BACKENDS = ("sympy", "casadi")
+EMITTERS = ("sympy", "casadi")
 HIP_ANGLE_MAX = 1.0472  # rad
 PITCH_MAX = 1.4  # rad, away from the Euler singularity at +-pi/2
 
@@ -149,15 +149,15 @@ def test_method_table_covers_hrom() -> None:
 # ------------------------------------------------------------------- (a) M is symmetric PD
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_mass_matrix_symmetric_positive_definite(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_mass_matrix_symmetric_positive_definite(emitter, params, states) -> None:
     """At 1000 states with |pitch| < 1.4: M = M' to 1e-15 (relative), blocks exact, M > 0.
 
     Positive definite means Cholesky succeeds and the smallest eigenvalue is at least
     lambda_min(I_B) cos(pitch)^2 / 9: sigma_min(E) >= |det E| / sigma_max(E)^2 >= cos(pitch) / 3,
     since det E = cos(pitch) and sigma_max(E) <= |E|_F = sqrt(3). Minus 1e-12 for rounding.
     """
-    m = wair.Hrom(params, backend).mass_matrix(states["q"])
+    m = wair.Hrom(params, emitter).mass_matrix(states["q"])
     assert m.shape == (N_STATES, 6, 6)
     assert_close(m, np.swapaxes(m, 1, 2), 1e-15)
     np.testing.assert_array_equal(m[:, 0:3, 0:3], np.broadcast_to(params.mass * np.eye(3), (N_STATES, 3, 3)))
@@ -172,21 +172,21 @@ def test_mass_matrix_symmetric_positive_definite(backend, params, states) -> Non
 # ----------------------------------------------------- (b) generated == first-principles NumPy
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_dynamics_equal_numeric(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_dynamics_equal_numeric(emitter, params, states) -> None:
     """M, Coriolis, gravity, h and (M, h) equal wair.numeric to 1e-10 at 1000 states.
 
     Both sides are exact up to rounding (no finite differences enter these); the observed
     error is ~1e-16.
     """
-    hrom, ref = wair.Hrom(params, backend), NumericHrom(params)
+    hrom, ref = wair.Hrom(params, emitter), NumericHrom(params)
     for method in ("mass_matrix", "coriolis", "gravity", "bias", "mass_matrix_and_bias"):
         for out, expected in zip(call(hrom, method, states), call(ref, method, states), strict=True):
             assert_close(out, expected, 1e-10)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_kinematics_equal_numeric(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_kinematics_equal_numeric(emitter, params, states) -> None:
     """Foot and thruster positions and the wrench map equal wair.numeric to 1e-12 (exact).
 
     The Jacobians of wair.numeric are central differences with step 1e-5, accurate to about
@@ -194,7 +194,7 @@ def test_kinematics_equal_numeric(backend, params, states) -> None:
     1e-9; forward dynamics and xdot, where M^-1 amplifies that error (|M^-1| up to
     ~1/(lambda_min(I_B) cos^2 pitch)), to 1e-7.
     """
-    hrom, ref = wair.Hrom(params, backend), NumericHrom(params)
+    hrom, ref = wair.Hrom(params, emitter), NumericHrom(params)
     tolerances = {
         "foot_positions": 1e-12,
         "foot_position": 1e-12,
@@ -227,8 +227,8 @@ def test_foot_positions_equal_scipy_rotation(params, states) -> None:
         in_body = params.hip_offsets[i] + np.einsum("nij,nj->ni", r_leg, down)
         feet[:, i] = q[:, 0:3] + np.einsum("nij,nj->ni", r_body, in_body)
     thrusters = q[:, None, 0:3] + np.einsum("nij,kj->nki", r_body, params.thruster_offsets)
-    for backend in BACKENDS:
-        hrom = wair.Hrom(params, backend)
+    for emitter in EMITTERS:
+        hrom = wair.Hrom(params, emitter)
         assert_close(hrom.foot_positions(states["q_d"]), feet, 1e-12)
         assert_close(hrom.thruster_positions(q), thrusters, 1e-12)
 
@@ -278,7 +278,7 @@ def test_pinocchio_conventions(params, states) -> None:
 
 def test_dynamics_equal_pinocchio(params, states) -> None:
     """M (pin.crba, upper triangle symmetrised) and h (pin.nonLinearEffects) equal the
-    generated model (both backends) and wair.numeric to 1e-10 at 1000 states."""
+    generated model (both emitters) and wair.numeric to 1e-10 at 1000 states."""
     model = pinocchio_model(params)
     data = model.createData()
     perm = np.eye(6)[PIN_ORDER]  # q_pin = perm @ q
@@ -287,7 +287,7 @@ def test_dynamics_equal_pinocchio(params, states) -> None:
         upper = np.triu(pin.crba(model, data, q[PIN_ORDER]))
         m_pin[k] = perm.T @ (upper + np.triu(upper, 1).T) @ perm
         h_pin[k] = perm.T @ pin.nonLinearEffects(model, data, q[PIN_ORDER], v[PIN_ORDER])
-    for hrom in (*(wair.Hrom(params, b) for b in BACKENDS), NumericHrom(params)):
+    for hrom in (*(wair.Hrom(params, b) for b in EMITTERS), NumericHrom(params)):
         m, h = hrom.mass_matrix_and_bias(states["q"], states["v"])
         assert_close(m, m_pin, 1e-10)
         assert_close(h, h_pin, 1e-10)
@@ -311,10 +311,10 @@ FD_STEP = 1e-6  # m and rad
 FD_TOL = 1e-8  # truncation ~step^2/6 |p'''| ~ 1e-13, rounding ~eps |p| / step ~ 1e-9 for |p| ~ 3 m
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_foot_jacobians_are_derivatives_of_foot_positions(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_foot_jacobians_are_derivatives_of_foot_positions(emitter, params, states) -> None:
     """J_i = d p_f,i / d q_d: central differences of foot_positions, step 1e-6, to 1e-8."""
-    hrom = wair.Hrom(params, backend)
+    hrom = wair.Hrom(params, emitter)
     fd = central_difference(hrom.foot_positions, states["q_d"], FD_STEP)  # (N, 4, 3, 18)
     assert_close(hrom.foot_jacobians(states["q_d"]), fd, FD_TOL)
     for i, leg in enumerate(wair.LEGS):
@@ -324,11 +324,11 @@ def test_foot_jacobians_are_derivatives_of_foot_positions(backend, params, state
         assert_close(hrom.foot_jacobian(states["q_d"], leg), fd[:, i], FD_TOL)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_thruster_map_is_transposed_thruster_jacobian(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_thruster_map_is_transposed_thruster_jacobian(emitter, params, states) -> None:
     """B_t[:, 3i:3i+3] = (d p_t,i / dq)': central differences, step 1e-6, to 1e-8; and
     thrust_generalized_force = B_t f_t to 1e-12."""
-    hrom = wair.Hrom(params, backend)
+    hrom = wair.Hrom(params, emitter)
     fd = central_difference(hrom.thruster_positions, states["q"], FD_STEP)  # (N, 4, 3, 6)
     expected = fd.transpose(0, 3, 1, 2).reshape(N_STATES, 6, 12)
     b_t = hrom.thruster_map(states["q"])
@@ -337,15 +337,15 @@ def test_thruster_map_is_transposed_thruster_jacobian(backend, params, states) -
     assert_close(u_e, np.einsum("nij,nj->ni", b_t, states["f_t"]), 1e-12)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_wrench_generalized_force_does_the_work_of_the_wrench(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_wrench_generalized_force_does_the_work_of_the_wrench(emitter, params, states) -> None:
     """u_e . v = F . pdot + tau . omega_world (power, W), to 1e-8 relative.
 
     omega_world comes from SciPy's rotation, not from E: skew(omega) = Rdot R', with Rdot the
     central difference of R along the Euler rates, step 1e-6 s.
     """
     q, v, w = states["q"], states["v"], states["w"]
-    hrom = wair.Hrom(params, backend)
+    hrom = wair.Hrom(params, emitter)
 
     def rotation(euler: np.ndarray) -> np.ndarray:
         return Rotation.from_euler("ZYX", euler[:, ::-1]).as_matrix()
@@ -360,11 +360,11 @@ def test_wrench_generalized_force_does_the_work_of_the_wrench(backend, params, s
     np.testing.assert_array_equal(u_e[:, 0:3], w[:, 0:3])  # the force enters unchanged
 
 
-# ------------------------------------------------------------- (e) the two backends agree
+# ------------------------------------------------------------- (e) the two emitters agree
 
 
 @pytest.mark.parametrize("method", list(METHODS))
-def test_backends_agree(method, params, states) -> None:
+def test_emitters_agree(method, params, states) -> None:
     """sympy and casadi C agree to 1e-12 on every method, one state and a batch of 1000.
 
     Observed: ~1e-16 relative; up to ~1e-12 absolute on forward dynamics, whose entries reach
@@ -387,7 +387,7 @@ def test_batch_equals_loop(model, method, states) -> None:
     """A batch of 50 equals 50 one-state calls: bit for bit for the generated C (the same C
     function runs per state); to 1e-12 for wair.numeric (NumPy's stacked linear algebra may
     round differently). One state broadcast against a batch equals the same loop."""
-    hrom = NumericHrom() if model == "numeric" else wair.Hrom(backend=model)
+    hrom = NumericHrom() if model == "numeric" else wair.Hrom(emitter=model)
     n = 50
     batch = call(hrom, method, states, slice(0, n))
     loop = [np.array([call(hrom, method, states, k)[j] for k in range(n)]) for j in range(len(batch))]
@@ -430,8 +430,8 @@ def tilted_params() -> wair.HuskyParams:
 
 
 @pytest.mark.parametrize("which", ["default", "tilted"])
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_free_flight_conserves_energy(backend, which) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_free_flight_conserves_energy(emitter, which) -> None:
     """RK4 on forward_dynamics (u_e = 0, lam = 0, gravity on), 10 s at dt = 1 ms, three
     tumbling bodies: max |E(t) - E(0)| / |E(0)| < 1e-8 for the total energy and for the
     rotational energy alone (torque-free, so it is conserved by itself).
@@ -440,7 +440,7 @@ def test_free_flight_conserves_energy(backend, which) -> None:
     10 s (asserted), where the Euler rates blow up; with the diagonal default inertia and with
     a full one (``tilted_params``).
     """
-    hrom = wair.Hrom(wair.HuskyParams() if which == "default" else tilted_params(), backend)
+    hrom = wair.Hrom(wair.HuskyParams() if which == "default" else tilted_params(), emitter)
     q = np.array([[0, 0, 0.4, 0.1, -0.2, 0.3], [0, 0, 1.0, 0.5, 0.3, -1.0], [1, 2, 1.0, 0, 0, 0]])
     v = np.array([[0.5, -0.3, 2.0, 0.8, -0.5, 3.0], [1, 0, 5, 2, 1, -1.5], [0, 0, 0, 3.0, 0.2, 0.1]])
     zero6, zero12 = np.zeros(6), np.zeros(12)
@@ -471,11 +471,11 @@ def test_free_flight_conserves_energy(backend, which) -> None:
 # ------------------------------------------------------- (h) forward dynamics and xdot
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_forward_dynamics_solves_the_equations_of_motion(backend, params, states) -> None:
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_forward_dynamics_solves_the_equations_of_motion(emitter, params, states) -> None:
     """vdot = solve(M, u_e + sum_i J_i[:, :6]' lam_i - h) with the model's own M, J, h (NumPy's
     LU against the generated Cholesky), to 1e-10; xdot = [v, qdot_L, vdot, u_L] to 1e-12."""
-    hrom = wair.Hrom(params, backend)
+    hrom = wair.Hrom(params, emitter)
     s = states
     m, h = hrom.mass_matrix_and_bias(s["q"], s["v"])
     jac = hrom.foot_jacobians(s["q_d"])[..., 0:6]  # (N, 4, 3, 6)
@@ -490,7 +490,7 @@ def test_forward_dynamics_solves_the_equations_of_motion(backend, params, states
 
 
 def models() -> list:
-    return [wair.Hrom(backend="sympy"), wair.Hrom(backend="casadi"), NumericHrom()]
+    return [wair.Hrom(emitter="sympy"), wair.Hrom(emitter="casadi"), NumericHrom()]
 
 
 BAD_VALUES = {
@@ -546,9 +546,9 @@ def test_unknown_leg_raises(model, leg, states) -> None:
             getattr(hrom, method)(states["q_d"][0], leg)
 
 
-def test_bad_backend_and_params_raise() -> None:
-    with pytest.raises(ValueError, match=r"backend: expected one of \('sympy', 'casadi'\), got 'numpy'"):
-        wair.Hrom(backend="numpy")
+def test_bad_emitter_and_params_raise() -> None:
+    with pytest.raises(ValueError, match=r"emitter: expected one of \('sympy', 'casadi'\), got 'numpy'"):
+        wair.Hrom(emitter="numpy")
     for cls in (wair.Hrom, NumericHrom):
         with pytest.raises(ValueError, match=r"params: expected a wair.HuskyParams or None, got dict"):
             cls({"mass": 8.0})
@@ -584,12 +584,12 @@ def test_bad_params_raise(kwargs, pattern) -> None:
 
 
 # --------------------------------------------------------------------- footholds (inverse eq. 3)
-@pytest.mark.parametrize("backend", ["sympy", "casadi"])
-def test_leg_states_from_footholds_invert_the_foot_kinematics(backend: str) -> None:
+@pytest.mark.parametrize("emitter", ["sympy", "casadi"])
+def test_leg_states_from_footholds_invert_the_foot_kinematics(emitter: str) -> None:
     """q_L from the feet of random leg states gives the same leg states back (1e-12), and the
     feet of the recovered states are the footholds (1e-12 m); |gamma| < pi/2 and |phi| < pi."""
     rng = np.random.default_rng(21)
-    h = wair.Hrom(backend=backend)
+    h = wair.Hrom(emitter=emitter)
     n = 500
     q = np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-1.2, 1.2, (n, 3))])
     q_l = np.tile([0.0, 0.0, 0.4], (n, 4)) + rng.uniform(-1, 1, (n, 12)) * np.tile([0.9, 0.9, 0.15], 4)
@@ -601,11 +601,11 @@ def test_leg_states_from_footholds_invert_the_foot_kinematics(backend: str) -> N
     )
 
 
-@pytest.mark.parametrize("backend", ["sympy", "casadi"])
-def test_foothold_dynamics_is_forward_dynamics_on_the_footholds(backend: str) -> None:
+@pytest.mark.parametrize("emitter", ["sympy", "casadi"])
+def test_foothold_dynamics_is_forward_dynamics_on_the_footholds(emitter: str) -> None:
     """One call equals forward_dynamics(q, v, B_t f_t, q_L(footholds), lam) to 1e-10 relative."""
     rng = np.random.default_rng(22)
-    h = wair.Hrom(backend=backend)
+    h = wair.Hrom(emitter=emitter)
     n = 300
     q = np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-1.2, 1.2, (n, 3))])
     v, f_t, lam = rng.normal(size=(n, 6)), rng.normal(0, 10, (n, 12)), rng.normal(0, 20, (n, 12))

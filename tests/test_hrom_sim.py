@@ -1,4 +1,4 @@
-"""The HROM closed loop (``wair.hrom_sim``, ``wair.hrom_control``) is right.
+"""The HROM closed loop (``wair.sim.hrom``, ``wair.control.hrom``) is right.
 
 Pieces first, each against an independent computation: the leg inverse kinematics against the
 generated forward kinematics (eq. 3), the chart change of the plant against a plain-Euler
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import wair
-from wair.hrom_control import (
+from wair.control.hrom import (
     ForceDistribution,
     ThrustAllocator,
     cone_margin,
@@ -24,7 +24,7 @@ from wair.hrom_control import (
     rotation_zyx,
     slope_rotation,
 )
-from wair.hrom_sim import HromPlant
+from wair.sim.hrom import HromPlant
 
 P = wair.HuskyParams()
 M, G = P.mass, P.gravity
@@ -274,8 +274,8 @@ def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
 @pytest.fixture(scope="module")
 def paper_run():
     """The paper's scenario (40 deg, mu 0.5, 10 s) on the HROM, with the VLIP run beside it."""
-    from wair.hrom_sim import run_hrom
-    from wair.vlip_sim import Scenario
+    from wair.sim.hrom import run_hrom
+    from wair.sim.vlip import Scenario
 
     return run_hrom(Scenario())
 
@@ -331,20 +331,20 @@ def test_summary_extends_the_vlip_summary(paper_run) -> None:
     """The HROM summary has the VLIP run's fields (same keys) plus "hrom"; JSON-clean."""
     import json
 
-    from wair.vlip_sim import simulate
+    from wair.sim.vlip import simulate
 
     vlip = simulate(duration=0.2).summary
     s = paper_run.summary
     assert set(vlip) <= set(s) and s["plant"] == "hrom"
     json.dumps(s, allow_nan=False)
-    assert set(s["hrom"]["first_violation_s"]) == set(wair.hrom_sim.CONSTRAINTS)
+    assert set(s["hrom"]["first_violation_s"]) == set(wair.sim.hrom.CONSTRAINTS)
 
 
 def test_a_slope_beyond_reach_is_reported_not_raised() -> None:
     """A vertical wall with the thrusters limited to 12 N: the run stops or fails, the summary
     says why (the binding constraint is thrust, and which limits were then violated)."""
-    from wair.hrom_sim import run_hrom
-    from wair.vlip_sim import Scenario
+    from wair.sim.hrom import run_hrom
+    from wair.sim.vlip import Scenario
 
     run = run_hrom(
         Scenario(slope_deg=90.0, duration=3.0, params={"thruster_max_thrust": 12.0}), compare_vlip=False
@@ -362,9 +362,9 @@ def test_simulate_hrom_writes_the_outputs(tmp_path) -> None:
 
     from PIL import Image
 
-    from wair.hrom_sim import HROM_FIGURES, hrom_columns, simulate_hrom
-    from wair.plots import FIGURES
-    from wair.vlip_sim import LOG_COLUMNS, Scenario, read_log
+    from wair.report.vlip_figures import FIGURES
+    from wair.sim.hrom import HROM_FIGURES, hrom_columns, simulate_hrom
+    from wair.sim.vlip import LOG_COLUMNS, Scenario, read_log
 
     calls = []
     log, summary = simulate_hrom(Scenario(duration=0.6), tmp_path, lambda d, n: calls.append((d, n)))
@@ -385,8 +385,8 @@ def test_sweep_hrom_writes_the_feasibility_map(tmp_path) -> None:
     """Two short runs in one process: one row each, the binding constraint named."""
     import csv
 
-    from wair.hrom_sim import FEASIBILITY_COLUMNS, sweep_hrom
-    from wair.vlip_sim import Scenario
+    from wair.sim.hrom import FEASIBILITY_COLUMNS, sweep_hrom
+    from wair.sim.vlip import Scenario
 
     sums = sweep_hrom(
         [Scenario(slope_deg=20.0, duration=0.5), Scenario(slope_deg=90.0, duration=0.5, mu=0.3)],

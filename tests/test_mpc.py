@@ -1,4 +1,4 @@
-"""The QP-MPC (wair.mpc): condensing, exactness of u_0, constraints, failures and fallbacks."""
+"""The QP-MPC (wair.control.mpc): condensing, exactness of u_0, constraints, failures and fallbacks."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import wair
-from wair.mpc import Mpc, zoh
+from wair.control.mpc import Mpc, zoh
 
 FORCE_TOL = 1e-6  # N, the accuracy asked of u_0 against an exact solve
 
@@ -182,7 +182,7 @@ def test_iterations_bounded(recorded):
 
 
 def test_dense_and_sparse_agree(vlip):
-    dense, sparse = Mpc(vlip, backend="dense"), Mpc(vlip, backend="sparse")
+    dense, sparse = Mpc(vlip, qp_form="dense"), Mpc(vlip, qp_form="sparse")
     x, x_cop = np.array([0.0, 0.2]), 0.1
     for k in range(60):
         v = 0.2 if k < 30 else 0.4  # a velocity step: the cone and the re-linearisation act
@@ -302,7 +302,7 @@ def test_tiny_mu_on_a_steep_slope_stays_feasible_and_finite():
 @pytest.mark.parametrize(
     "kwargs",
     [{"horizon": 0}, {"horizon": 2.5}, {"dt": 0.0}, {"dt": -0.01}, {"mu": 0.0}, {"mu": float("nan")},
-     {"discretisation": "rk4"}, {"backend": "osqp"}, {"lambda_min": -1.0}, {"r_lambda_y": 0.0},
+     {"discretisation": "rk4"}, {"qp_form": "osqp"}, {"lambda_min": -1.0}, {"r_lambda_y": 0.0},
      {"linearise_about": "com"}, {"max_iter": 0}],
 )  # fmt: skip
 def test_bad_arguments(vlip, kwargs):

@@ -18,9 +18,9 @@ def _random_points(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.nd
     return x, u, rng.uniform(-0.3, 0.3, n)
 
 
-@pytest.mark.parametrize("backend", wair._kernels.BACKENDS)
-def test_com_accel_is_eq_12(backend: str) -> None:
-    v = wair.Vlip(backend=backend)
+@pytest.mark.parametrize("emitter", wair.kernels.EMITTERS)
+def test_com_accel_is_eq_12(emitter: str) -> None:
+    v = wair.Vlip(emitter=emitter)
     x, u, cop = _random_points(100)
     expected = -(cop - x[:, 0]) * u[:, 1] / (M * Y0) - u[:, 0] / M
     np.testing.assert_allclose(v.com_accel(x, u, cop), expected, rtol=1e-12, atol=1e-12)
@@ -140,7 +140,7 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
             lambda v: v.discretise(0.01, "rk4", x0=np.zeros(2), u0=np.ones(2), x_cop=0.0),
             r"method: expected one of",
         ),
-        (lambda v: wair.Vlip(backend="numba"), r"backend: expected one of"),
+        (lambda v: wair.Vlip(emitter="numba"), r"emitter: expected one of"),
         (lambda v: wair.Vlip(params={"mass": 8}), r"params: expected a wair.HuskyParams"),
         (lambda v: wair.HuskyParams(vlip_height=-0.4), r"vlip_height: expected a positive value"),
         (lambda v: wair.HuskyParams(mass="8"), r"mass: expected real numbers of shape \(\)"),

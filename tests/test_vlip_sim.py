@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import wair
-from wair.vlip_sim import LOG_COLUMNS, Scenario, read_log, simulate
+from wair.sim.vlip import LOG_COLUMNS, Scenario, read_log, simulate
 
 M, G, Y0 = 8.0, 9.81, 0.40  # the defaults of data/husky.toml, written here independently
 
@@ -220,9 +220,9 @@ def test_unknown_override():
 
 
 def test_wair_simulate_is_the_function_after_its_module_is_imported():
-    import wair.vlip_sim
+    import wair.sim.vlip
 
-    assert wair.simulate is wair.vlip_sim.simulate and wair.Scenario is Scenario
+    assert wair.simulate is wair.sim.vlip.simulate and wair.Scenario is Scenario
     assert wair.simulate(duration=0.05).summary["steps"] == 5
 
 

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from importlib import import_module
 
-from .hrom import Hrom, leg_index
+from .dynamics.hrom import Hrom, leg_index
+from .dynamics.vlip import Vlip, discretise_affine
 from .params import LEGS, HuskyParams
-from .vlip import Vlip, discretise_affine
 
 __all__ = [
     "LEGS",
@@ -26,10 +26,10 @@ __all__ = [
 ]
 
 _LAZY = {
-    "Mpc": ("wair.mpc", "Mpc"),
-    "simulate": ("wair.vlip_sim", "simulate"),
-    "Scenario": ("wair.vlip_sim", "Scenario"),
-    "numeric": ("wair.numeric", None),
+    "Mpc": ("wair.control.mpc", "Mpc"),
+    "simulate": ("wair.sim.vlip", "simulate"),
+    "Scenario": ("wair.sim.vlip", "Scenario"),
+    "numeric": ("wair.dynamics.numeric", None),
 }
 
 

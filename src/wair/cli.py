@@ -1,7 +1,7 @@
 """Command line: ``wair simulate`` (one climb, its log, summary and figures) and ``wair sweep``.
 
 ``wair simulate [--slope DEG] [--mu MU] [--horizon N] [--dt S] [--duration S]
-[--discretisation euler|zoh] [--backend dense|sparse] [--plant vlip|hrom] [--no-figures]
+[--discretisation euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom] [--no-figures]
 [--out DIR]`` writes into DIR (default ``out/sim``):
 
 - ``log.csv``: one row per MPC step, the columns of ``wair.vlip_sim.LOG_COLUMNS``: t (s); the
@@ -174,13 +174,18 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:
     p.add_argument("--duration", type=float, default=defaults.duration, help="simulated time, s")
     p.add_argument("--discretisation", choices=("euler", "zoh"), default=defaults.discretisation)
     p.add_argument(
-        "--backend", choices=("dense", "sparse"), default=defaults.backend, help="ProxSuite backend"
+        "--qp-form",
+        "--backend",
+        dest="qp_form",
+        choices=("dense", "sparse"),
+        default=defaults.qp_form,
+        help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
     )
     p.add_argument("--plant", choices=PLANTS, default="vlip", help="plant model (hrom: wair.hrom_sim)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .vlip_sim import Scenario
+    from .sim.vlip import Scenario
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
@@ -203,27 +208,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _hrom(function: str):
-    try:
-        from . import hrom_sim
-    except ModuleNotFoundError as err:
-        if err.name in ("wair.hrom_sim", "hrom_sim"):
-            raise UsageError(
-                "--plant hrom: the HROM simulator (wair.hrom_sim) is not available yet"
-            ) from None
-        raise
-    fn = getattr(hrom_sim, function, None)
-    if fn is None:
-        raise UsageError(f"--plant hrom: wair.hrom_sim has no {function}()")
-    return fn
+    from .sim import hrom as hrom_sim
+
+    return getattr(hrom_sim, function)
 
 
 def _scenario(args, slope: float, mu: float):
-    from .vlip_sim import Scenario
+    from .sim.vlip import Scenario
 
     try:
         return Scenario(
             slope_deg=slope, mu=mu, horizon=args.horizon, dt=args.dt, duration=args.duration,
-            discretisation=args.discretisation, backend=args.backend,
+            discretisation=args.discretisation, qp_form=args.qp_form,
         ).validate()  # fmt: skip
     except ValueError as err:
         raise UsageError(_option_names(str(err))) from None
@@ -264,14 +260,14 @@ def cmd_simulate(args) -> int:
                 f"limiting: {h['limiting']}"
             )
         else:
-            from .vlip_sim import simulate
+            from .sim.vlip import simulate
 
             run = simulate(scenario, progress=Progress("simulate"))
             run.write_log(tmp / "log.csv")
             run.write_summary(tmp / "summary.json")
             t_fig = time.perf_counter()
             if not args.no_figures:
-                from .plots import write_figures
+                from .report.vlip_figures import write_figures
 
                 write_figures(run, tmp, progress=Progress("figures "))
             s, st = run.summary, run.summary["solve_time_us"]
@@ -288,7 +284,7 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from . import sweep
+    from .sim import sweep
 
     try:
         slopes = sweep.parse_slopes(args.slopes)
@@ -310,7 +306,7 @@ def cmd_sweep(args) -> int:
             (tmp / "sweep.json").write_text(
                 json.dumps(summaries, indent=1, allow_nan=False) + "\n", encoding="utf-8"
             )
-            from .plots import sweep_figure
+            from .report.vlip_figures import sweep_figure
 
             plant = "VLIP" if args.plant == "vlip" else "HROM"
             sweep_figure(

@@ -1,5 +1,5 @@
 /* Links the generated C with nothing but the C standard library and prints M and h of one
- * state from both backends, for tests/test_codegen.py to compare with the Python API. */
+ * state from both emitters, for tests/test_codegen.py to compare with the Python API. */
 #include <stdio.h>
 #include <stdlib.h>
 

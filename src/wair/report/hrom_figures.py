@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import LEGS, HuskyParams
+from ..params import LEGS, HuskyParams
 
 LEG_COLORS = {"FR": "tab:red", "HR": "tab:orange", "FL": "tab:blue", "HL": "tab:cyan"}
 
@@ -237,7 +237,7 @@ def animate(
     real time)."""
     from PIL import Image, ImageDraw
 
-    from .hrom_control import rotation_zyx, slope_rotation
+    from ..control.hrom import rotation_zyx, slope_rotation
 
     t = log["t"]
     if len(t) == 0:

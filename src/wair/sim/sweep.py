@@ -19,7 +19,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
-from .vlip_sim import Scenario, simulate
+from .vlip import Scenario, simulate
 
 #: Columns of ``sweep.csv``, in order (units in the names).
 TABLE_COLUMNS = (

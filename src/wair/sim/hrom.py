@@ -85,8 +85,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .hrom import Hrom
-from .hrom_control import (
+from ..control.hrom import (
     HromController,
     HromSettings,
     euler_rate_matrix,
@@ -98,8 +97,9 @@ from .hrom_control import (
     slope_rotation,
     world_angular_velocity,
 )
-from .params import LEGS, HuskyParams
-from .vlip_sim import stats, write_csv, write_json
+from ..dynamics.hrom import Hrom
+from ..params import LEGS, HuskyParams
+from .vlip import stats, write_csv, write_json
 
 
 class HromPlant:
@@ -122,7 +122,7 @@ class HromPlant:
     footholds. Swing legs carry no force.
     """
 
-    def __init__(self, params: HuskyParams | None = None, slope: float = 0.0, backend: str = "sympy") -> None:
+    def __init__(self, params: HuskyParams | None = None, slope: float = 0.0, emitter: str = "sympy") -> None:
         self.params = HuskyParams() if params is None else params
         if not (isinstance(slope, int | float | np.floating) and np.isfinite(slope)):
             raise ValueError(f"slope: expected a finite angle in rad, got {slope!r}")
@@ -135,7 +135,7 @@ class HromPlant:
             hip_offsets=p.hip_offsets @ self.r_bc,
             thruster_offsets=p.thruster_offsets @ self.r_bc,
         )
-        self.model = Hrom(chart, backend)
+        self.model = Hrom(chart, emitter)
         self._hips_c = np.array(chart.hip_offsets, dtype=float)
 
     # ------------------------------------------------------------------ state conversion
@@ -426,16 +426,16 @@ def closed_loop(scenario, settings: HromSettings | None = None, progress=None) -
     """
     import time
 
-    from .vlip import Vlip
-    from .vlip_sim import LOG_COLUMNS
+    from ..dynamics.vlip import Vlip
+    from .vlip import LOG_COLUMNS
 
     scenario.validate()
     settings = HromSettings() if settings is None else settings
     p = scenario.husky_params()
     y0 = p.vlip_height
     alpha = math.radians(scenario.slope_deg)
-    plant = HromPlant(p, alpha, settings.backend)
-    vlip = Vlip(p, settings.backend)
+    plant = HromPlant(p, alpha, settings.emitter)
+    vlip = Vlip(p, settings.emitter)
     mpc = scenario.mpc(vlip)
     ctrl = HromController(plant.model, p, alpha, scenario.mu, settings, scenario.stride)
     n, horizon, dt = scenario.steps, scenario.horizon, scenario.dt
@@ -665,7 +665,7 @@ def run_hrom(scenario=None, settings: HromSettings | None = None, progress=None,
     state) stops the run, and the summary names the constraint that bound first. With
     ``compare_vlip`` the VLIP run of the same scenario is made too, for the comparison.
     """
-    from .vlip_sim import Scenario, simulate, summarise
+    from .vlip import Scenario, simulate, summarise
 
     scenario = Scenario() if scenario is None else scenario
     scenario.validate()
@@ -876,9 +876,9 @@ def _scaled(progress, lo: float, hi: float):
 
 def write_figures(run: HromRun, out_dir, progress=None) -> list[Path]:
     """The VLIP run's figures (from the HROM's log) and ``HROM_FIGURES`` into ``out_dir``."""
-    from . import hrom_plots
-    from . import plots as vlip_plots
-    from .vlip_sim import Run
+    from ..report import hrom_figures as hrom_plots
+    from ..report import vlip_figures as vlip_plots
+    from .vlip import Run
 
     out = Path(out_dir)
     params = run.scenario.husky_params()
@@ -912,7 +912,7 @@ def write_figures(run: HromRun, out_dir, progress=None) -> list[Path]:
 
 
 def _sweep_one(fields: dict, settings: dict) -> dict:
-    from .vlip_sim import Scenario
+    from .vlip import Scenario
 
     return run_hrom(Scenario(**fields), HromSettings(**settings), compare_vlip=False).summary
 
@@ -1008,7 +1008,7 @@ def write_feasibility(summaries: list[dict], out_dir: Path) -> list[Path]:
     import csv
     import json
 
-    from .hrom_plots import plot_feasibility
+    from ..report.hrom_figures import plot_feasibility
 
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = [feasibility_row(s) for s in summaries]

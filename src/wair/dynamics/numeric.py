@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import LEGS, HuskyParams
+from ..params import LEGS, HuskyParams
 
 #: Default central-difference step of the Jacobians (m and rad), see the module docstring.
 FD_STEP = 1e-5

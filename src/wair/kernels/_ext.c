@@ -1,6 +1,6 @@
-/* wair._ext: Python bindings of the generated C functions (generated/wair_registry.h).
+/* wair.kernels._ext: Python bindings of the generated C functions (generated/wair_registry.h).
  *
- * One Kernel object per (function, backend). Calling it validates every argument (dtype,
+ * One Kernel object per (function, emitter). Calling it validates every argument (dtype,
  * shape, finiteness), names the argument and the expected shape on error, and evaluates one
  * state or loops a batch in C. Arguments of shape (n,) are one state; (N, n) is a batch of N
  * (for n = 1 also (N,)). The parameter vector is never batched.
@@ -18,7 +18,7 @@ typedef struct {
     PyObject_HEAD
     const wair_function_info *info;
     wair_kernel fn;
-    const char *backend;
+    const char *emitter;
 } Kernel;
 
 static int is_param(const wair_function_info *info, int i) { return i == info->n_in - 1; }
@@ -183,7 +183,7 @@ done:
 }
 
 static PyObject *Kernel_repr(Kernel *self) {
-    return PyUnicode_FromFormat("<wair kernel %s (%s)>", self->info->name, self->backend);
+    return PyUnicode_FromFormat("<wair kernel %s (%s)>", self->info->name, self->emitter);
 }
 
 static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
@@ -196,7 +196,7 @@ static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
         for (int d = 0; d < info->out_ndim[j]; d++) PyTuple_SET_ITEM(shape, d, PyLong_FromLong(info->out_shape[j][d]));
         PyList_SET_ITEM(outs, j, Py_BuildValue("(sN)", info->out_names[j], shape));
     }
-    return Py_BuildValue("{sssssNsN}", "name", info->name, "backend", self->backend, "inputs", ins, "outputs", outs);
+    return Py_BuildValue("{sssssNsN}", "name", info->name, "emitter", self->emitter, "inputs", ins, "outputs", outs);
 }
 
 static PyGetSetDef Kernel_getset[] = {
@@ -206,7 +206,7 @@ static PyGetSetDef Kernel_getset[] = {
 
 static PyTypeObject KernelType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "wair._ext.Kernel",
+    .tp_name = "wair.kernels._ext.Kernel",
     .tp_basicsize = sizeof(Kernel),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_doc = "A generated C function; call it with its arguments in order.",
@@ -216,13 +216,13 @@ static PyTypeObject KernelType = {
 };
 
 static PyObject *kernel(PyObject *module, PyObject *args) {
-    const char *name, *backend;
-    if (!PyArg_ParseTuple(args, "ss", &name, &backend)) return NULL;
+    const char *name, *emitter;
+    if (!PyArg_ParseTuple(args, "ss", &name, &emitter)) return NULL;
     int use_casadi;
-    if (strcmp(backend, "sympy") == 0) use_casadi = 0;
-    else if (strcmp(backend, "casadi") == 0) use_casadi = 1;
+    if (strcmp(emitter, "sympy") == 0) use_casadi = 0;
+    else if (strcmp(emitter, "casadi") == 0) use_casadi = 1;
     else {
-        PyErr_Format(PyExc_ValueError, "backend must be 'sympy' or 'casadi', got '%s'", backend);
+        PyErr_Format(PyExc_ValueError, "emitter must be 'sympy' or 'casadi', got '%s'", emitter);
         return NULL;
     }
     for (int f = 0; f < WAIR_N_FUNCTIONS; f++) {
@@ -231,7 +231,7 @@ static PyObject *kernel(PyObject *module, PyObject *args) {
             if (!k) return NULL;
             k->info = &WAIR_FUNCTIONS[f];
             k->fn = use_casadi ? WAIR_FUNCTIONS[f].casadi : WAIR_FUNCTIONS[f].sympy;
-            k->backend = use_casadi ? "casadi" : "sympy";
+            k->emitter = use_casadi ? "casadi" : "sympy";
             return (PyObject *)k;
         }
     }
@@ -246,7 +246,7 @@ static PyObject *names(PyObject *module, PyObject *unused) {
 }
 
 static PyMethodDef methods[] = {
-    {"kernel", kernel, METH_VARARGS, "kernel(name, backend) -> the generated function `name` of `backend`."},
+    {"kernel", kernel, METH_VARARGS, "kernel(name, emitter) -> the generated function `name` of `emitter`."},
     {"names", names, METH_NOARGS, "Names of every generated function."},
     {NULL, NULL, 0, NULL},
 };

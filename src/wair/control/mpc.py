@@ -51,9 +51,9 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   a tiny regulariser, so forces come out accurate to the solver tolerance (checked against
   exact solves in the tests).
 - Bounds (defaults): lambda_min = 5 N, |lambda_x| <= 200 N, lambda_y <= 200 N.
-- Solver: ``proxsuite.proxqp.dense`` on the condensed QP (``backend="dense"``), or
+- Solver: ``proxsuite.proxqp.dense`` on the condensed QP (``qp_form="dense"``), or
   ``proxsuite.proxqp.sparse`` on the uncondensed QP with the states as variables and the
-  dynamics as equalities (``backend="sparse"``, cost linear in the horizon). The QP object is
+  dynamics as equalities (``qp_form="sparse"``, cost linear in the horizon). The QP object is
   built once; each step passes only the new linear term (and, sparse, the initial-state
   equality), the Hessian (sparse: the dynamics) only after re-linearising, and warm-starts from
   the previous solution. The first solve after construction or after a failure is cold (a
@@ -87,9 +87,9 @@ import numpy as np
 import scipy.sparse as sps
 from proxsuite import proxqp
 
-from .vlip import DISCRETISATIONS, Vlip, discretise_affine
+from ..dynamics.vlip import DISCRETISATIONS, Vlip, discretise_affine
 
-BACKENDS = ("dense", "sparse")
+QP_FORMS = ("dense", "sparse")
 SMALL_HORIZON = 10  # up to this horizon, ProxSuite gets the one-step settings (see _new_qp)
 
 # Defaults (SI units); the module docstring says why.
@@ -137,7 +137,7 @@ class MpcResult:
 class QpData:
     """The QP of the last solve: min 1/2 U'HU + g'U s.t. A U = b, l <= C U <= u, lb <= U <= ub.
 
-    Dense backend: U is the inputs, A and b are empty. Sparse backend: U = [inputs, states],
+    Dense form: U is the inputs, A and b are empty. Sparse form: U = [inputs, states],
     the dynamics are A U = b and the force bounds are rows of C (lb, ub are +-inf).
     """
 
@@ -220,7 +220,7 @@ class Mpc:
         relinearise_dlambda: float = RELINEARISE_DLAMBDA,
         relinearise_dx: float = RELINEARISE_DX,
         lambda_grid: float = LAMBDA_GRID,
-        backend: str = "dense",
+        qp_form: str = "dense",
         eps_abs: float = 1e-9,
         max_iter: int = 50,
         check_tol: float = 1e-6,
@@ -236,8 +236,8 @@ class Mpc:
             raise ValueError(f"discretisation: expected one of {DISCRETISATIONS}, got {discretisation!r}")
         if linearise_about not in LINEARISE_ABOUT:
             raise ValueError(f"linearise_about: expected one of {LINEARISE_ABOUT}, got {linearise_about!r}")
-        if backend not in BACKENDS:
-            raise ValueError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+        if qp_form not in QP_FORMS:
+            raise ValueError(f"qp_form: expected one of {QP_FORMS}, got {qp_form!r}")
         for name, value in {
             "dt": dt, "mu": mu, "q_position": q_position, "q_velocity": q_velocity,
             "r_lambda_x": r_lambda_x, "r_lambda_y": r_lambda_y, "eps_abs": eps_abs, "check_tol": check_tol,
@@ -261,7 +261,7 @@ class Mpc:
         self.dt = float(dt)
         self.mu = float(mu)
         self.discretisation = discretisation
-        self.backend = backend
+        self.qp_form = qp_form
         self.lambda_min = float(lambda_min)
         self.lambda_x_max = float(lambda_x_max)
         self.lambda_y_max = float(lambda_y_max)
@@ -312,7 +312,7 @@ class Mpc:
         # The linear term is g = M w with w = [x_0, Z_ref (flattened), x_cop, 1], slope frame.
         self._w = np.empty(nu + 4)
         self._w[-1] = 1.0
-        if backend == "sparse":
+        if qp_form == "sparse":
             # U = [inputs, states]; g = [-R U_hold, -Q Z_ref] in the COP frame, constant in w.
             e = np.zeros(nu)
             e[0::2] = 1.0
@@ -416,12 +416,12 @@ class Mpc:
         if not keys:
             return
         fggd = [self._discretise(np.zeros(2), np.array([0.0, k * self.lambda_grid])) for k in keys]
-        if self.backend == "dense":
+        if self.qp_form == "dense":
             f, g, gd = (np.array([m[i] for m in fggd]) for i in range(3))
             hs, ms = self._condense(f, g, gd)
         for i, key in enumerate(keys):
             model = {"fggd": fggd[i], "xi": 0.0, "ly": key * self.lambda_grid}
-            if self.backend == "dense":
+            if self.qp_form == "dense":
                 model["H"], model["M"] = hs[i], ms[i]
             else:
                 model["A"], model["b"], model["Mb"] = self._uncondensed(*fggd[i])
@@ -435,7 +435,7 @@ class Mpc:
         if model is None:
             f, g, gd = self._discretise(np.array([xi_lin, 0.0]), np.array([0.0, ly_lin]))
             model = {"fggd": (f, g, gd), "xi": xi_lin, "ly": ly_lin}
-            if self.backend == "dense":
+            if self.qp_form == "dense":
                 model["H"], model["M"] = self._condense(f, g, gd)
             else:
                 model["A"], model["b"], model["Mb"] = self._uncondensed(f, g, gd)
@@ -453,7 +453,7 @@ class Mpc:
         else:
             model = self._model_at(xi0, ly)
         self._model = model["fggd"]
-        if self.backend == "dense":
+        if self.qp_form == "dense":
             self._H, self._M = model["H"], model["M"]
         else:
             self._M = self._M_sparse
@@ -465,7 +465,7 @@ class Mpc:
     # ------------------------------------------------------------------ solver
     def _new_qp(self):
         nu = 2 * self.horizon
-        if self.backend == "dense":
+        if self.qp_form == "dense":
             qp = proxqp.dense.QP(nu, 0, nu, True)
         else:
             qp = proxqp.sparse.QP(2 * nu, nu, 2 * nu)
@@ -492,7 +492,7 @@ class Mpc:
         for name, value in self.solver_settings.items():
             setattr(s, name, value)
         s.initial_guess = proxqp.EQUALITY_CONSTRAINED_INITIAL_GUESS
-        if self.backend == "dense":
+        if self.qp_form == "dense":
             qp.init(self._H, self._g, None, None, self._cone, self._cone_l, self._cone_u, self._lb, self._ub)
         else:
             c, lo, hi = self._sparse_constraints()
@@ -537,11 +537,11 @@ class Mpc:
                 self._relinearise(xi0, float(w[1]))
             self._g = g = self._M @ w
             qp = self._qp
-            if self.backend == "sparse":
+            if self.qp_form == "sparse":
                 self._b_eq[0:2] = self._Mb @ w
             if qp is None:
                 self._qp = qp = self._new_qp()
-            elif self.backend == "dense":
+            elif self.qp_form == "dense":
                 if relin:
                     qp.update(H=self._H, g=g)
                 else:
@@ -604,7 +604,7 @@ class Mpc:
         if self._g is None:
             raise RuntimeError("Mpc.qp: no QP yet; call solve first")
         nu = 2 * self.horizon
-        if self.backend == "dense":
+        if self.qp_form == "dense":
             return QpData(
                 self._H.copy(), self._g.copy(), np.zeros((0, nu)), np.zeros(0), self._cone.copy(),
                 self._cone_l.copy(), self._cone_u.copy(), self._lb.copy(), self._ub.copy(), nu,

@@ -1,4 +1,4 @@
-"""SymPy backend: common-subexpression elimination and SymPy's C99 printer.
+"""SymPy emitter: common-subexpression elimination and SymPy's C99 printer.
 
 No ``simplify``: raw expressions with CSE give faster C than simplified ones, which trade
 products for more trig calls, and simplification costs seconds.

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._kernels import Compiled
-from .params import LEGS, HuskyParams
+from ..kernels import Compiled
+from ..params import LEGS, HuskyParams
 
 
 def leg_index(leg: int | str) -> int:
@@ -23,10 +23,10 @@ def leg_index(leg: int | str) -> int:
 
 
 class Hrom(Compiled):
-    """The HROM of one robot (``params``), evaluated by the ``backend``'s generated C."""
+    """The HROM of one robot (``params``), evaluated by the ``emitter``'s generated C."""
 
-    def __init__(self, params: HuskyParams | None = None, backend: str = "sympy") -> None:
-        super().__init__(params, backend)
+    def __init__(self, params: HuskyParams | None = None, emitter: str = "sympy") -> None:
+        super().__init__(params, emitter)
         k = self._kernel
         self._mass_matrix = k("mass_matrix")
         self._coriolis = k("coriolis")

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._kernels import Compiled
-from .params import HuskyParams
+from ..kernels import Compiled
+from ..params import HuskyParams
 
 DISCRETISATIONS = ("euler", "zoh")
 
@@ -41,8 +41,8 @@ def discretise_affine(
 class Vlip(Compiled):
     """The VLIP of one robot (``params``: mass, gravity, vlip_height) in generated C."""
 
-    def __init__(self, params: HuskyParams | None = None, backend: str = "sympy") -> None:
-        super().__init__(params, backend)
+    def __init__(self, params: HuskyParams | None = None, emitter: str = "sympy") -> None:
+        super().__init__(params, emitter)
         self._com_accel = self._kernel("vlip_com_accel")
         self._state_derivative = self._kernel("vlip_state_derivative")
         self._thrust = self._kernel("vlip_thrust")

@@ -714,7 +714,7 @@ class HromSettings:
     offset_bound: float = 0.03  # m, |normal height - y0| or |lateral| beyond it: "tracking"
     divergence_attitude: float = math.radians(60.0)  # rad: the run stops, the body is lost
     divergence_offset: float = 0.5  # m: the run stops
-    backend: str = "sympy"
+    emitter: str = "sympy"
 
     def __post_init__(self) -> None:
         if self.posture not in ("thrust", "slope"):

@@ -1,9 +1,9 @@
-"""CasADi backend: the SymPy model converted to CasADi SX, emitted by CasADi's C generator.
+"""CasADi emitter: the SymPy model converted to CasADi SX, emitted by CasADi's C generator.
 
 The conversion walks each SymPy expression once per distinct subexpression (memoised), so the
 shared structure of the model becomes shared SX nodes; CasADi then applies its own
 simplifications and writes its own C. A thin adapter gives every function the same flat
-signature as the SymPy backend.
+signature as the SymPy emitter.
 """
 
 from __future__ import annotations

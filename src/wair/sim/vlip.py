@@ -38,9 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import mpc as _mpc
-from .params import HuskyParams
-from .vlip import DISCRETISATIONS, Vlip
+from ..control import mpc as _mpc
+from ..dynamics.vlip import DISCRETISATIONS, Vlip
+from ..params import HuskyParams
 
 #: Columns of the log, in order; units: s, m, m/s, m/s^2, N, us.
 LOG_COLUMNS = (
@@ -82,7 +82,7 @@ class Scenario:
     r_lambda_y: float = _mpc.R_LAMBDA_Y
     relinearise_dlambda: float = _mpc.RELINEARISE_DLAMBDA
     linearise_about: str = "cop"
-    backend: str = "dense"
+    qp_form: str = "dense"
     params: dict = field(default_factory=dict)  # HuskyParams overrides, e.g. {"mass": 9.0}
 
     def validate(self) -> Scenario:
@@ -145,8 +145,8 @@ class Scenario:
             raise ValueError(
                 f"linearise_about: expected one of {_mpc.LINEARISE_ABOUT}, got {self.linearise_about!r}"
             )
-        if self.backend not in _mpc.BACKENDS:
-            raise ValueError(f"backend: expected one of {_mpc.BACKENDS}, got {self.backend!r}")
+        if self.qp_form not in _mpc.QP_FORMS:
+            raise ValueError(f"qp_form: expected one of {_mpc.QP_FORMS}, got {self.qp_form!r}")
         if not isinstance(self.params, dict):
             raise ValueError(
                 f"params: expected a dict of HuskyParams overrides, got {type(self.params).__name__}"
@@ -194,7 +194,7 @@ class Scenario:
             lambda_min=self.lambda_min, lambda_x_max=self.lambda_x_max, lambda_y_max=self.lambda_y_max,
             q_position=self.q_position, q_velocity=self.q_velocity, r_lambda_x=self.r_lambda_x,
             r_lambda_y=self.r_lambda_y, relinearise_dlambda=self.relinearise_dlambda,
-            linearise_about=self.linearise_about, backend=self.backend,
+            linearise_about=self.linearise_about, qp_form=self.qp_form,
         )  # fmt: skip
 
     def to_dict(self) -> dict:
