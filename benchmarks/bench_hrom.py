@@ -26,7 +26,8 @@ import numpy as np
 from _report import RESULTS, cpu
 
 import wair
-from wair.control.hrom import ForceDistribution, ThrustAllocator, rotation_zyx, slope_rotation
+from wair.control.hrom import ForceDistribution, ThrustAllocator
+from wair.geometry import rotation_zyx, slope_rotation
 from wair.sim.hrom import HromPlant, closed_loop
 from wair.sim.vlip import Scenario, simulate
 

@@ -139,8 +139,10 @@ def call(model, method: str, s: dict, index=slice(None), leg: int | str = "HL"):
 
 
 def test_method_table_covers_hrom() -> None:
-    """The tables below test every public method of wair.Hrom, and NumericHrom has them all."""
+    """The tables below test every public model method of wair.Hrom, and NumericHrom has them all
+    (``kernel``, the raw access for hot loops, is the base class's and not a model method)."""
     public = {n for n, _ in inspect.getmembers(wair.Hrom, inspect.isfunction) if not n.startswith("_")}
+    public -= {"kernel"}
     assert public == set(METHODS)
     for name in METHODS:
         assert inspect.signature(getattr(NumericHrom, name)) == inspect.signature(getattr(wair.Hrom, name))

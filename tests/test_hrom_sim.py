@@ -13,17 +13,8 @@ import numpy as np
 import pytest
 
 import wair
-from wair.control.hrom import (
-    ForceDistribution,
-    ThrustAllocator,
-    cone_margin,
-    euler_zyx,
-    leg_ik,
-    min_norm_allocation,
-    rotation_log,
-    rotation_zyx,
-    slope_rotation,
-)
+from wair.control.hrom import ForceDistribution, ThrustAllocator, leg_ik, min_norm_allocation
+from wair.geometry import cone_margin, euler_zyx, rotation_log, rotation_zyx, slope_rotation
 from wair.sim.hrom import HromPlant
 
 P = wair.HuskyParams()

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import wair
-from wair.control.mpc import Mpc, zoh
+from wair.control.mpc import Mpc
+from wair.dynamics.vlip import zoh
 
 FORCE_TOL = 1e-6  # N, the accuracy asked of u_0 against an exact solve
 

@@ -33,116 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# ----------------------------------------------------------------------------- rotations
-
-
-def rot_x(a: float) -> np.ndarray:
-    """Rotation by ``a`` (rad) about x."""
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def rot_y(a: float) -> np.ndarray:
-    """Rotation by ``a`` (rad) about y."""
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def rot_z(a: float) -> np.ndarray:
-    """Rotation by ``a`` (rad) about z."""
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def rotation_zyx(euler: np.ndarray) -> np.ndarray:
-    """``Rz(yaw) Ry(pitch) Rx(roll)`` of ``euler = [roll, pitch, yaw]`` (rad), body to world."""
-    roll, pitch, yaw = float(euler[0]), float(euler[1]), float(euler[2])
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(roll),
-        math.sin(roll),
-        math.cos(pitch),
-        math.sin(pitch),
-        math.cos(yaw),
-        math.sin(yaw),
-    )
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def world_angular_velocity(euler: np.ndarray, rates: np.ndarray) -> np.ndarray:
-    """omega (rad/s, world) = R E(Phi) Phidot of ZYX angles ``euler`` and their ``rates``:
-    yawdot e_z + pitchdot Rz e_y + rolldot Rz Ry e_x."""
-    pitch, yaw = float(euler[1]), float(euler[2])
-    dr, dp, dy = float(rates[0]), float(rates[1]), float(rates[2])
-    cp, sp, cy, sy = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    return np.array([cy * cp * dr - sy * dp, sy * cp * dr + cy * dp, dy - sp * dr])
-
-
-def euler_zyx(rotation: np.ndarray) -> np.ndarray:
-    """[roll, pitch, yaw] (rad) of a rotation matrix, the inverse of ``rotation_zyx``.
-
-    At pitch = +-pi/2 (gimbal lock) roll and yaw are not unique; roll is then set to 0.
-    """
-    r = rotation
-    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-    if abs(r[2, 0]) < 1.0 - 1e-12:
-        return np.array([math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])])
-    return np.array([0.0, pitch, math.atan2(-r[0, 1], r[1, 1])])
-
-
-def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
-    """E(Phi) with omega_B^B = E Phidot for ZYX angles (eq. 6), body frame."""
-    cr, sr = math.cos(euler[0]), math.sin(euler[0])
-    cp, sp = math.cos(euler[1]), math.sin(euler[1])
-    return np.array([[1.0, 0.0, -sp], [0.0, cr, sr * cp], [0.0, -sr, cr * cp]])
-
-
-def rotation_log(rotation: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis times angle, rad) of a rotation matrix; angle in [0, pi]."""
-    r = rotation
-    cos_angle = max(-1.0, min(1.0, 0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0)))
-    angle = math.acos(cos_angle)
-    axis_sin = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    if angle < 1e-6:
-        return axis_sin  # sin(angle) ~ angle
-    if angle < math.pi - 1e-6:
-        return axis_sin * (angle / math.sin(angle))
-    # Near pi: the axis from the symmetric part, sign from the skew part.
-    sym = 0.5 * (r + np.eye(3))
-    axis = np.sqrt(np.clip(np.diag(sym), 0.0, None))
-    k = int(np.argmax(axis))
-    axis = sym[k] / axis[k]
-    if axis_sin @ axis < 0:
-        axis = -axis
-    return axis / np.linalg.norm(axis) * angle
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors (NumPy's cross costs ~20 us on them)."""
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
-def _moment(points: np.ndarray, forces: np.ndarray) -> np.ndarray:
-    """sum_i points_i x forces_i of (n, 3) arrays."""
-    m0 = m1 = m2 = 0.0
-    for (a0, a1, a2), (b0, b1, b2) in zip(points.tolist(), forces.tolist()):
-        m0 += a1 * b2 - a2 * b1
-        m1 += a2 * b0 - a0 * b2
-        m2 += a0 * b1 - a1 * b0
-    return np.array([m0, m1, m2])
-
-
-def slope_rotation(slope: float) -> np.ndarray:
-    """``R_WS = Ry(-slope)``: slope frame S to world W, ``slope`` = alpha in rad."""
-    return rot_y(-slope)
-
+from ..geometry import cone_margin, cross, moment, rot_y, rotation_log, slope_rotation
 
 # ----------------------------------------------------------------------------- legs
 
@@ -178,18 +69,6 @@ def leg_limit_margins(
         ],
         axis=-1,
     )
-
-
-# ----------------------------------------------------------------------------- friction
-
-
-def cone_margin(forces: np.ndarray, mu: float) -> np.ndarray:
-    """Margin of the exact friction cone, N: ``mu f_n - |f_t|`` per force (>= 0 inside).
-
-    ``forces`` (..., 3) in a frame whose z axis is the contact normal (the slope frame S).
-    """
-    forces = np.asarray(forces, dtype=float)
-    return mu * forces[..., 2] - np.hypot(forces[..., 0], forces[..., 1])
 
 
 def _pyramid_rows(mu: float) -> np.ndarray:
@@ -577,7 +456,7 @@ class AttitudeLaw:
         e = rotation_log(r_wb @ r_target.T)
         inertia_w = r_wb @ inertia_b @ r_wb.T
         rate = omega if omega_ref is None else omega - omega_ref
-        tau = inertia_w @ (-self.kp * e - self.kd * rate) + _cross(omega, inertia_w @ omega)
+        tau = inertia_w @ (-self.kp * e - self.kd * rate) + cross(omega, inertia_w @ omega)
         return tau, e
 
 
@@ -809,10 +688,10 @@ class HromController:
         a_s = np.array([xddot, -kp * s_pos[1] - kd * s_vel[1], -kp * (s_pos[2] - y0) - kd * s_vel[2]])
         f_s = m * a_s - m * self.g_s - d.forces.sum(axis=0)
         feet_w = feet_s @ r_ws.T
-        tau_feet = _moment(feet_w - p_b, lam_w)
+        tau_feet = moment(feet_w - p_b, lam_w)
         if self.settings.posture == "thrust":
             mid = r_ws @ np.array([x_cop, s_pos[1], s_pos[2]])  # the point over the COP
-            tau_mid = _moment(feet_w - mid, lam_w)
+            tau_mid = moment(feet_w - mid, lam_w)
             raw = posture_pitch(self.centroid, f_s, -float(tau_mid[1]), self.pitch)
             raw = min(max(raw, self.pitch_min), self.pitch_max)
         else:

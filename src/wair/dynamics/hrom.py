@@ -27,7 +27,7 @@ class Hrom(Compiled):
 
     def __init__(self, params: HuskyParams | None = None, emitter: str = "sympy") -> None:
         super().__init__(params, emitter)
-        k = self._kernel
+        k = self.kernel
         self._mass_matrix = k("mass_matrix")
         self._coriolis = k("coriolis")
         self._gravity = k("gravity")

@@ -38,15 +38,54 @@ def discretise_affine(
     return e[:n, :n], e[:n, n : n + m], e[:n, n + m]
 
 
+def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact zero-order-hold (F, G, g) of xdot = A x + B u + c with two states over ``dt`` (s).
+
+    F = e^{A dt} and [G, g] = Phi [B, c] with Phi = int_0^dt e^{A s} ds, from a Taylor series of
+    the 2x2 matrices in plain floats (Horner, with scaling and squaring), which is ten times
+    faster than the block matrix exponential of ``wair.discretise_affine(..., "zoh")``; the
+    tests hold the two together to 1e-12.
+    """
+    if a.shape != (2, 2):
+        raise ValueError(f"zoh: expected a 2x2 A, got {a.shape}")
+    h = float(dt)
+    m00, m01, m10, m11 = float(a[0, 0]) * h, float(a[0, 1]) * h, float(a[1, 0]) * h, float(a[1, 1]) * h
+    squarings = 0
+    while max(abs(m00) + abs(m01), abs(m10) + abs(m11)) > 0.5:
+        m00, m01, m10, m11, h = 0.5 * m00, 0.5 * m01, 0.5 * m10, 0.5 * m11, 0.5 * h
+        squarings += 1
+    # P = sum_k M^k / (k+1)! = I + M/2 (I + M/3 (I + ...)), M = A h, ||M|| <= 1/2: 14 terms.
+    p00, p01, p10, p11 = 1.0, 0.0, 0.0, 1.0
+    for k in range(15, 1, -1):
+        p00, p01, p10, p11 = (
+            1.0 + (m00 * p00 + m01 * p10) / k, (m00 * p01 + m01 * p11) / k,
+            (m10 * p00 + m11 * p10) / k, 1.0 + (m10 * p01 + m11 * p11) / k,
+        )  # fmt: skip
+    # e^{A h} = I + M P, Phi(h) = h P; doubling: Phi(2h) = (I + e^{A h}) Phi(h), e^{2Ah} = e^{Ah}^2.
+    f00, f01 = 1.0 + m00 * p00 + m01 * p10, m00 * p01 + m01 * p11
+    f10, f11 = m10 * p00 + m11 * p10, 1.0 + m10 * p01 + m11 * p11
+    q00, q01, q10, q11 = h * p00, h * p01, h * p10, h * p11
+    for _ in range(squarings):
+        q00, q01, q10, q11 = (
+            q00 + f00 * q00 + f01 * q10, q01 + f00 * q01 + f01 * q11,
+            q10 + f10 * q00 + f11 * q10, q11 + f10 * q01 + f11 * q11,
+        )  # fmt: skip
+        f00, f01, f10, f11 = (
+            f00 * f00 + f01 * f10, f00 * f01 + f01 * f11, f10 * f00 + f11 * f10, f10 * f01 + f11 * f11,
+        )  # fmt: skip
+    phi = np.array([[q00, q01], [q10, q11]])
+    return np.array([[f00, f01], [f10, f11]]), phi @ b, phi @ c
+
+
 class Vlip(Compiled):
     """The VLIP of one robot (``params``: mass, gravity, vlip_height) in generated C."""
 
     def __init__(self, params: HuskyParams | None = None, emitter: str = "sympy") -> None:
         super().__init__(params, emitter)
-        self._com_accel = self._kernel("vlip_com_accel")
-        self._state_derivative = self._kernel("vlip_state_derivative")
-        self._thrust = self._kernel("vlip_thrust")
-        self._linearise = self._kernel("vlip_linearise")
+        self._com_accel = self.kernel("vlip_com_accel")
+        self._state_derivative = self.kernel("vlip_state_derivative")
+        self._thrust = self.kernel("vlip_thrust")
+        self._linearise = self.kernel("vlip_linearise")
 
     def com_accel(self, x: np.ndarray, u: np.ndarray, x_cop: float | np.ndarray) -> np.ndarray:
         """xddot_com = -(x_cop - x_com) lambda_y / (m y0) - lambda_x / m, m/s^2 (eq. 12)."""

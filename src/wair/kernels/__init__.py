@@ -1,6 +1,9 @@
-"""Shared plumbing of the model classes: emitter choice and the parameter vector."""
+"""The compiled kernels: the bindings of the generated C (``_ext.c``) and the base of the model
+classes (emitter choice and the parameter vector)."""
 
 from __future__ import annotations
+
+import numpy as np
 
 from ..params import HuskyParams
 from . import _ext
@@ -21,6 +24,14 @@ class Compiled:
         self.params = params
         self.emitter = emitter
         self._p = params.vector()
+        self._p.flags.writeable = False
 
-    def _kernel(self, name: str) -> _ext.Kernel:
+    @property
+    def parameter_vector(self) -> np.ndarray:
+        """The read-only parameter vector ``p`` every generated function takes last."""
+        return self._p
+
+    def kernel(self, name: str) -> _ext.Kernel:
+        """The generated function ``name`` of this model's emitter, called with its arguments and
+        ``parameter_vector`` last: what a hot loop calls directly, without a method wrapper."""
         return _ext.kernel(name, self.emitter)

@@ -237,7 +237,7 @@ def animate(
     real time)."""
     from PIL import Image, ImageDraw
 
-    from ..control.hrom import rotation_zyx, slope_rotation
+    from ..geometry import rotation_zyx, slope_rotation
 
     t = log["t"]
     if len(t) == 0:

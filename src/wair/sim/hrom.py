@@ -85,19 +85,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.hrom import (
-    HromController,
-    HromSettings,
+from ..control.hrom import HromController, HromSettings, footholds, leg_ik
+from ..dynamics.hrom import Hrom
+from ..geometry import (
     euler_rate_matrix,
     euler_zyx,
-    footholds,
-    leg_ik,
     rot_y,
     rotation_zyx,
     slope_rotation,
     world_angular_velocity,
 )
-from ..dynamics.hrom import Hrom
 from ..params import LEGS, HuskyParams
 from .vlip import stats, write_csv, write_json
 
@@ -214,7 +211,7 @@ class HromPlant:
         model = self.model
         # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
         # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
-        fdyn, par = model._foothold_dynamics, model._p
+        fdyn, par = model.kernel("foothold_dynamics"), model.parameter_vector
         f_t = np.ascontiguousarray(f_t, dtype=float)
         lam = np.ascontiguousarray(lam, dtype=float)
         # Legs out of stance carry no force; their feet are put at their nominal place under

@@ -314,9 +314,9 @@ def simulate(
     xr_all, vr_all = scenario.reference(t_all)
     ref = np.column_stack([xr_all, vr_all])
 
-    f = vlip._state_derivative  # the generated eq. 12, called directly (no wrapper per stage)
-    thrust = vlip._thrust
-    p = vlip._p
+    f = vlip.kernel("vlip_state_derivative")  # the generated eq. 12, called directly per RK4 stage
+    thrust = vlip.kernel("vlip_thrust")
+    p = vlip.parameter_vector
     num = np.empty((n, 11))  # t .. xddot of LOG_COLUMNS
     solve_us = np.empty(n)
     iterations = np.empty(n, dtype=int)
