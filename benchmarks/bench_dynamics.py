@@ -2,8 +2,8 @@
 
 Implementations: the generated C through ``wair.Hrom`` (SymPy and CasADi emitters), the NumPy
 reference ``wair.numeric``, ``sympy.lambdify`` of the same symbolic M and h
-(``models.hrom.Hrom``, parameters substituted by the default numbers), a CasADi ``Function``
-built from the same symbolic model (``codegen.casadi_emitter._casadi_function``), and
+(``models.hrom.HromEquations``, parameters substituted by the default numbers), a CasADi
+``Function`` built from the same symbolic model (``codegen.casadi_emitter._casadi_function``), and
 Pinocchio's ``crba`` + ``nonLinearEffects`` on a translation + spherical-ZYX free body.
 
 Two measurements per (function, implementation):
@@ -48,7 +48,7 @@ from _report import write_result  # noqa: E402
 import wair  # noqa: E402
 from codegen.casadi_emitter import _casadi_function  # noqa: E402
 from models.functions import all_functions  # noqa: E402
-from models.hrom import Hrom as SymbolicHrom  # noqa: E402
+from models.hrom import HromEquations  # noqa: E402
 from models.parameters import Params  # noqa: E402
 from wair.dynamics.numeric import NumericHrom  # noqa: E402
 
@@ -93,7 +93,7 @@ def hrom_impl(h: wair.Hrom | NumericHrom) -> dict:
     return {"one": one, "batch": one, "args": lambda q, v: (q, v)}
 
 
-def lambdify_impl(model: SymbolicHrom, values: dict) -> dict:
+def lambdify_impl(model: HromEquations, values: dict) -> dict:
     """lambdify with CSE of the entries of M and h, the parameters replaced by numbers.
 
     One state: the "math" module on Python floats (the fast path for scalars), result turned
@@ -314,7 +314,7 @@ def main() -> None:
     p = params.vector()
 
     t0 = time.perf_counter()
-    symbolic = SymbolicHrom(Params())
+    symbolic = HromEquations(Params())
     values = dict(zip(symbolic.P.vector, p.tolist(), strict=True))
     impls = {
         "wair sympy": hrom_impl(wair.Hrom(params, "sympy")),

@@ -12,9 +12,9 @@ from functools import cache
 
 import sympy as sp
 
-from .hrom import Hrom
+from .hrom import HromEquations
 from .parameters import Params
-from .vlip import Vlip
+from .vlip import VlipEquations
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def _out(name: str, value: sp.Matrix | sp.Expr, doc: str, shape: tuple[int, ...]
 def all_functions() -> tuple[Function, ...]:
     """Every function of the HROM and the VLIP, in the order they are emitted."""
     P = Params()
-    h, v = Hrom(P), Vlip(P)
+    h, v = HromEquations(P), VlipEquations(P)
     p = _arg("p", P.vector, "parameters, layout below")
     q = _arg("q", h.q, "[p_B (m, world), roll, pitch, yaw (rad)]")
     vel = _arg("v", h.v, "qdot: [pdot_B (m/s, world), Euler angle rates (rad/s)]")

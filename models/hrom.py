@@ -25,8 +25,9 @@ def _vec(name: str, n: int) -> sp.Matrix:
 
 
 @dataclass
-class Hrom:
-    """The HROM equations as SymPy expressions of the symbols below."""
+class HromEquations:
+    """The HROM equations as SymPy expressions of the symbols below: what ``codegen`` emits, and
+    what the runtime class ``wair.Hrom`` evaluates through the generated C."""
 
     P: Params
 

@@ -16,8 +16,9 @@ from .parameters import Params
 
 
 @dataclass
-class Vlip:
-    """The VLIP equations as SymPy expressions."""
+class VlipEquations:
+    """The VLIP equations as SymPy expressions: what ``codegen`` emits, and what the runtime class
+    ``wair.Vlip`` evaluates through the generated C."""
 
     P: Params
 

@@ -179,3 +179,104 @@ def test_import_loads_no_symbolic_or_plotting_library() -> None:
     mods = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     for banned in ("sympy", "casadi", "matplotlib"):
         assert f"'{banned}'" not in mods
+
+
+# ------------------------------------------------------------------ argument conversion
+@pytest.mark.parametrize("name", _ext.names())
+def test_every_byte_order_and_layout_reads_as_the_native_copy(name: str) -> None:
+    """'>f8' C-contiguous arrays were read with the wrong byte order (M[5, 5] = 0.0811 for
+    0.1140): each argument big-endian, Fortran-ordered, reversed or unaligned gives the same
+    bits as the native C-contiguous float64 call."""
+    kernel = _ext.kernel(name, "sympy")
+    args = _random_args(kernel, np.random.default_rng(5), batch=4)
+    expected = kernel(*args)
+    expected = expected if isinstance(expected, tuple) else (expected,)
+
+    def unaligned(a: np.ndarray) -> np.ndarray:
+        buf = np.zeros(a.nbytes + 1, dtype=np.uint8)
+        view = buf[1:].view(a.dtype).reshape(a.shape)
+        view[...] = a
+        return view
+
+    for change in (
+        lambda a: a.astype(">f8"),
+        lambda a: np.asfortranarray(a.astype(">f8")),
+        lambda a: a[::-1].copy()[::-1],
+        unaligned,
+    ):
+        for i in range(len(args) - 1):
+            changed = list(args)
+            changed[i] = change(args[i])
+            got = kernel(*changed)
+            for x, y in zip(got if isinstance(got, tuple) else (got,), expected):
+                np.testing.assert_array_equal(x, y)
+
+
+def test_issue_numbers_of_the_big_endian_defect() -> None:
+    q = np.array([0.0, 0.0, 0.4, 0.05, -0.7, 0.0])
+    h = wair.Hrom()
+    assert h.mass_matrix(q.astype(">f8"))[5, 5] == h.mass_matrix(q)[5, 5] == pytest.approx(0.11395, abs=1e-5)
+    np.testing.assert_array_equal(h.bias(q.astype(">f8"), np.ones(6, ">f8")), h.bias(q, np.ones(6)))
+
+
+@pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
+def test_masked_arrays_are_refused_and_subclasses_read_as_ndarrays() -> None:
+    h, q = wair.Hrom(), np.zeros((2, 6))
+    with pytest.raises(ValueError, match=r"^Hrom.mass_matrix: argument 'q' is a masked array"):
+        h.mass_matrix(np.ma.masked_array(q, mask=q > 0))
+    out = h.mass_matrix(np.asmatrix(q))
+    assert type(out) is np.ndarray and out.shape == (2, 6, 6)
+
+
+def test_too_large_a_batch_is_a_memory_error_naming_the_argument() -> None:
+    """It was "must be real numbers convertible to float64"."""
+    q = np.broadcast_to(np.zeros(6), (10**13, 6))  # a view of 48 bytes; its copy needs 480 TB
+    with pytest.raises(
+        MemoryError, match=r"^Hrom.mass_matrix: argument 'q' \(60000000000000 numbers\) needs 4.8e\+05"
+    ):
+        wair.Hrom().mass_matrix(q)
+
+
+def test_too_large_a_result_is_a_memory_error_naming_the_output() -> None:
+    """Inputs that fit and outputs that do not, under a 3 GB address-space limit."""
+    code = (
+        "import resource, numpy as np, wair\n"
+        "h = wair.Hrom()\n"
+        "resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))\n"
+        "h.foot_jacobians(np.zeros((2_000_000, 18)))\n"
+    )
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert res.returncode == 1
+    assert res.stderr.strip().splitlines()[-1] == (
+        "MemoryError: Hrom.foot_jacobians: the result 'J' of a batch of 2000000 states needs 3.46 GB, "
+        "more than can be allocated: split the batch"
+    )
+
+
+def test_kernels_carry_the_label_they_were_made_with() -> None:
+    assert _ext.kernel("bias", "sympy").label == "bias"
+    k = _ext.kernel("bias", "casadi", "Robot.bias")
+    assert k.label == "Robot.bias" and "as Robot.bias" in repr(k)
+    with pytest.raises(ValueError, match=r"^Robot.bias: argument 'v' must have shape \(6,\) or \(N, 6\)"):
+        k(np.zeros(6), np.zeros(5), wair.HuskyParams().vector())
+    with pytest.raises(
+        ValueError, match=r"^Robot.bias: the result 'h' is not finite .* \(state 1 of the batch\)"
+    ):
+        k(np.zeros((2, 6)), [[0.0] * 6, [1e200] * 6], wair.HuskyParams().vector())
+
+
+def test_import_from_an_unbuilt_checkout_says_how_to_build(tmp_path: Path) -> None:
+    """It said "cannot import name '_ext' ... (most likely due to a circular import)"."""
+    shutil.copytree(ROOT / "src" / "wair", tmp_path / "wair", ignore=shutil.ignore_patterns("*.so", "*.pyd"))
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    res = subprocess.run(
+        [sys.executable, "-c", "import wair"], capture_output=True, text=True, env=env, cwd=tmp_path
+    )
+    assert res.returncode == 1
+    last = res.stderr.strip().splitlines()[-1]
+    assert last == (
+        "ImportError: wair's compiled extension wair.kernels._ext is not built: build it from the "
+        "checkout with `make sim` or `pip install -e .` (needs a C compiler and NumPy)"
+    )
+    assert "circular" not in res.stderr

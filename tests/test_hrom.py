@@ -570,6 +570,16 @@ def test_bad_emitter_and_params_raise() -> None:
             r"HuskyParams.inertia: expected a symmetric",
         ),
         ({"inertia": np.diag([0.1, -0.1, 0.1])}, r"HuskyParams.inertia: expected a positive definite"),
+        ({"inertia": np.diag([0.1, 0.1, 0.0])}, r"HuskyParams.inertia: expected a positive definite"),
+        (
+            {"inertia": np.diag([1.0, 0.1, 0.1])},
+            r"HuskyParams.inertia: principal moments \(0.1, 0.1, 1\) kg m\^2 are not those of a rigid body",
+        ),
+        ({"hip_angle_max": 100.0}, r"HuskyParams.hip_angle_max: expected an angle in \(0, pi\] rad"),
+        ({"hip_angle_max": -0.1}, r"HuskyParams.hip_angle_max: expected a positive value"),
+        ({"leg_length_max": 0.1}, r"HuskyParams.leg_length_max: expected a value above leg_length_min"),
+        ({"vlip_height": 1e-6}, r"HuskyParams.vlip_height: expected a COM height the legs reach"),
+        ({"vlip_height": 0.6}, r"HuskyParams.vlip_height: expected a COM height the legs reach"),
         (
             {"hip_offsets": np.zeros((3, 3))},
             r"HuskyParams.hip_offsets: expected shape \(4, 3\), got \(3, 3\)",
@@ -632,3 +642,80 @@ def test_foothold_dynamics_equals_newton_euler_with_foot_wrenches(states) -> Non
     args = [states[k] for k in ("q", "v", "f_t", "feet", "lam")]
     a, b = h.foothold_dynamics(*args), n.foothold_dynamics(*args)
     np.testing.assert_allclose(a, b, rtol=0, atol=1e-8 * max(1.0, np.abs(b).max()))
+
+
+def test_rigid_body_limits_are_accepted() -> None:
+    """A lamina (I_z = I_x + I_y), a hip range of pi and the extremes of vlip_height are robots."""
+    wair.HuskyParams(inertia=np.diag([0.03, 0.05, 0.08]), hip_angle_max=np.pi)
+    wair.HuskyParams(vlip_height=0.55)
+    wair.HuskyParams(vlip_height=0.2 * np.cos(1.0472) ** 2 + 1e-9)
+
+
+# --------------------------------------------------------------------- the model's domain
+@pytest.mark.parametrize("emitter", EMITTERS)
+@pytest.mark.parametrize("pitch", [np.pi / 2, -np.pi / 2, np.pi / 2 + 5e-4, 3 * np.pi / 2])
+def test_inverting_m_at_the_euler_singularity_is_refused(emitter: str, pitch: float) -> None:
+    """At pitch = +-pi/2 forward_dynamics returned 2e17 (SymPy) or 3e14 (CasADi): now a
+    ValueError that says why. Just outside the bound the answer solves M vdot = rhs to 1e-9."""
+    h = wair.Hrom(emitter=emitter)
+    q, v = np.array([0.0, 0.0, 0.4, 0.05, pitch, 0.0]), np.ones(6)
+    u_e, q_l, lam = np.zeros(6), np.tile([0.0, 0.0, 0.4], 4), np.zeros(12)
+    x = np.concatenate([q, q_l, v, np.zeros(12)])
+    feet = h.foot_positions(np.concatenate([q, q_l])).ravel()
+    singular = r"has pitch .* < COS_PITCH_MIN = 0.001: the ZYX Euler chart is singular"
+    with pytest.raises(ValueError, match=r"^Hrom.forward_dynamics: argument 'q' " + singular):
+        h.forward_dynamics(q, v, u_e, q_l, lam)
+    with pytest.raises(ValueError, match=r"^Hrom.forward_dynamics: argument 'q' .*\(state 1 of the batch\)"):
+        h.forward_dynamics(np.vstack([q * 0, q]), v, u_e, q_l, lam)
+    with pytest.raises(ValueError, match=r"^Hrom.state_derivative: argument 'x' " + singular):
+        h.state_derivative(x, np.zeros(18), lam)
+    with pytest.raises(ValueError, match=r"^Hrom.foothold_dynamics: argument 'q' " + singular):
+        h.foothold_dynamics(q, v, np.zeros(12), feet, lam)
+    near = q.copy()
+    near[4] = np.arccos(1.01 * wair.dynamics.domain.COS_PITCH_MIN)
+    vdot = h.forward_dynamics(near, v, u_e, q_l, lam)
+    m, bias = h.mass_matrix_and_bias(near, v)
+    np.testing.assert_allclose(m @ vdot, -bias, rtol=0, atol=1e-9 * np.abs(bias).max())
+
+
+@pytest.mark.parametrize("emitter", EMITTERS)
+def test_a_foot_at_its_hip_is_refused_naming_the_leg(emitter: str) -> None:
+    """foothold_dynamics returned NaN with a foot at its hip (x / sqrt(x^2 + y^2) at 0), and
+    leg_states_from_footholds an arbitrary direction: a leg of zero length has none."""
+    h = wair.Hrom(emitter=emitter)
+    q = np.array([0.0, 0.0, 0.4, 0.0, 0.0, 0.0])
+    good = h.foot_positions(np.concatenate([q, np.tile([0.1, -0.1, 0.4], 4)])).ravel()
+    feet = good.copy()
+    feet[3:6] = q[:3] + h.params.hip_offsets[1]  # HR exactly at its hip (level body: exact)
+    zero = r"the foothold of leg HR{} is 0 m from its hip, less than MIN_LEG_LENGTH_FOR_ANGLES = 1e-06 m"
+    with pytest.raises(
+        ValueError, match=r"^Hrom.leg_states_from_footholds: argument 'feet': " + zero.format("")
+    ):
+        h.leg_states_from_footholds(q, feet)
+    with pytest.raises(ValueError, match=r"^Hrom.foothold_dynamics: argument 'feet': " + zero.format("")):
+        h.foothold_dynamics(q, np.zeros(6), np.zeros(12), feet, np.zeros(12))
+    batch = np.vstack([feet + [0.0, 0.0, -0.01] * 4, feet])
+    with pytest.raises(ValueError, match=zero.format(" of state 1 of the batch")):
+        h.leg_states_from_footholds(q, batch)
+    sideways = good.copy()
+    sideways[0:3] = q[:3] + h.params.hip_offsets[0] + [0.0, -0.3, 0.0]  # FR along its hip's y axis
+    with pytest.raises(ValueError, match=r"foothold of leg FR lies on its hip's y axis \(gamma = -1.57"):
+        h.foothold_dynamics(q, np.zeros(6), np.zeros(12), sideways, np.zeros(12))
+    # Without the method's check the generated code gives NaN: the extension refuses it too.
+    raw = h.kernel("foothold_dynamics")
+    with pytest.raises(ValueError, match=r"^foothold_dynamics: the result 'vdot' is not finite"):
+        raw(q, np.zeros(6), np.zeros(12), feet, np.zeros(12), h.parameter_vector)
+
+
+def test_errors_name_the_method_that_was_called() -> None:
+    h = wair.Hrom()
+    q_d = np.zeros(18)
+    for call, method in [
+        (lambda: h.mass_matrix(np.zeros(5)), "mass_matrix"),
+        (lambda: h.foot_position(q_d[:17], "FR"), "foot_position"),
+        (lambda: h.foot_jacobian(q_d[:17], "FR"), "foot_jacobian"),
+        (lambda: h.foot_jacobians(q_d[:17]), "foot_jacobians"),
+        (lambda: h.coriolis(np.zeros(6), np.full(6, 1e200)), "coriolis"),
+    ]:
+        with pytest.raises(ValueError, match=rf"^Hrom\.{method}: "):
+            call()

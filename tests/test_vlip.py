@@ -126,7 +126,7 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
     [
         (
             lambda v: v.com_accel(np.zeros(3), np.zeros(2), 0.0),
-            r"argument 'x' must have shape \(2,\) or \(N, 2\)",
+            r"^Vlip.com_accel: argument 'x' must have shape \(2,\) or \(N, 2\)",
         ),
         (lambda v: v.com_accel(np.zeros(2), [1.0, np.nan], 0.0), r"argument 'u' contains NaN"),
         (lambda v: v.com_accel(np.zeros(2), np.zeros(2), np.inf), r"argument 'x_cop' contains NaN or inf"),
@@ -136,6 +136,33 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
             r"argument 'slope' must be real numbers",
         ),
         (lambda v: v.discretise(-0.01, x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"dt: expected a positive"),
+        (lambda v: v.discretise(True, x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"dt: expected a positive"),
+        (lambda v: v.discretise(np.bool_(1), x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"dt: expected"),
+        (lambda v: v.discretise(10**400, x0=np.zeros(2), u0=np.ones(2), x_cop=0.0), r"dt: expected"),
+        (
+            lambda v: v.discretise(1e3, "zoh", x0=np.zeros(2), u0=np.array([0.0, 20.0]), x_cop=0.0),
+            r"dt: the zoh discretisation over dt = 1000 s is not finite .* take a smaller dt",
+        ),
+        (
+            lambda v: v.discretise(0.01, x0=np.zeros((3, 2)), u0=np.ones(2), x_cop=0.0),
+            r"Vlip.discretise: expected one linearisation point",
+        ),
+        (
+            lambda v: v.discretise(0.01, x0=np.zeros(3), u0=np.ones(2), x_cop=0.0),
+            r"^Vlip.discretise: argument 'x0' must have shape \(2,\)",
+        ),
+        (
+            lambda v: wair.discretise_affine(np.eye(2), np.eye(2), np.zeros(3), 0.01),
+            r"a, b, c: expected shapes \(n, n\), \(n, m\), \(n,\)",
+        ),
+        (
+            lambda v: wair.discretise_affine(np.eye(2), np.eye(2), [np.nan, 0], 0.01),
+            r"c: expected finite real",
+        ),
+        (
+            lambda v: v.com_accel(np.array([1e300, 0.0]), np.array([0.0, 1e300]), 0.0),
+            r"^Vlip.com_accel: the result 'xddot' is not finite .* although every input is finite",
+        ),
         (
             lambda v: v.discretise(0.01, "rk4", x0=np.zeros(2), u0=np.ones(2), x_cop=0.0),
             r"method: expected one of",
@@ -144,6 +171,11 @@ def test_zoh_and_euler_agree_as_dt_goes_to_zero() -> None:
         (lambda v: wair.Vlip(params={"mass": 8}), r"params: expected a wair.HuskyParams"),
         (lambda v: wair.HuskyParams(vlip_height=-0.4), r"vlip_height: expected a positive value"),
         (lambda v: wair.HuskyParams(mass="8"), r"mass: expected real numbers of shape \(\)"),
+        (
+            lambda v: v.thrust(np.zeros(2), np.zeros(2), 0.0, np.zeros((2, 2))),
+            r"^Vlip.thrust: argument 'slope'",
+        ),
+        (lambda v: v.linearise(np.zeros(2), np.zeros(3), 0.0), r"^Vlip.linearise: argument 'u0'"),
         (lambda v: v.com_accel(["0", "1"], np.zeros(2), 0.0), r"argument 'x' must be real numbers.*str"),
         (lambda v: v.com_accel([True, False], np.zeros(2), 0.0), r"argument 'x' must be real numbers.*bool"),
     ],
@@ -163,3 +195,23 @@ def test_params_are_immutable_so_a_built_model_cannot_go_stale() -> None:
         p.inertia[0, 0] = 1.0
     heavier = dataclasses.replace(p, mass=10.0)
     assert wair.Vlip(heavier).com_accel(np.zeros(2), np.array([10.0, 0.0]), 0.0) == pytest.approx(-1.0)
+
+
+def test_big_endian_and_odd_layouts_are_read_as_their_native_copy() -> None:
+    """'>f8' arrays were read with the wrong byte order (com_accel gave -1e-321 for -0.3125)."""
+    v = wair.Vlip()
+    x, u = np.array([0.0, 0.3]), np.array([0.0, 20.0])
+    expected = v.com_accel(x, u, 0.05)
+    assert expected == pytest.approx(-0.05 * 20.0 / (M * Y0), rel=1e-15)
+    assert v.com_accel(x.astype(">f8"), u.astype(">f8"), np.array(0.05, ">f8")) == expected
+    xs, us = np.tile(x, (4, 1)).astype(">f8"), np.asfortranarray(np.tile(u, (4, 1)).astype(">f4"))
+    np.testing.assert_array_equal(
+        v.linearise(xs[::-1], us, 0.05)[0], v.linearise(np.tile(x, (4, 1)), np.tile(u, (4, 1)), 0.05)[0]
+    )
+
+
+@pytest.mark.parametrize("dt", [np.int64(1), np.float32(0.01), 1, 0.01])
+def test_discretise_takes_any_real_time_step(dt) -> None:
+    v = wair.Vlip()
+    f, g, gc = v.discretise(dt, "zoh", x0=np.zeros(2), u0=np.array([0.0, 20.0]), x_cop=0.0)
+    assert np.isfinite(f).all() and np.isfinite(g).all() and np.isfinite(gc).all()

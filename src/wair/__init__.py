@@ -1,7 +1,8 @@
 """wair: generated HROM and VLIP dynamics of Husky, QP-MPC and closed-loop simulation.
 
-``import wair`` loads the compiled extension and NumPy only; the controller, the simulator and
-the numeric reference model are imported when first used.
+``import wair`` loads the compiled extension and NumPy only; the controller (``Mpc``), the
+simulator (``simulate``, ``Scenario``) and the numeric reference model (``numeric``) are imported
+when first used.
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ __all__ = [
     "simulate",
 ]
 
+#: Public names loaded on first use: name -> (module, attribute; None for the module itself).
 _LAZY = {
     "Mpc": ("wair.control.mpc", "Mpc"),
     "simulate": ("wair.sim.vlip", "simulate"),
-    "Scenario": ("wair.sim.vlip", "Scenario"),
+    "Scenario": ("wair.sim.scenario", "Scenario"),
     "numeric": ("wair.dynamics.numeric", None),
 }
 
@@ -37,5 +39,11 @@ def __getattr__(name: str):
     if name in _LAZY:
         module, attr = _LAZY[name]
         mod = import_module(module)
-        return mod if attr is None else getattr(mod, attr)
+        value = mod if attr is None else getattr(mod, attr)
+        globals()[name] = value  # later look-ups skip this function
+        return value
     raise AttributeError(f"module 'wair' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from importlib import resources
@@ -37,6 +38,13 @@ class HuskyParams:
     comes from); keywords override them. Rows of the 4x3 arrays are legs FR, HR, FL, HL.
     Immutable (arrays read-only), since models copy the values when built: change a robot with
     ``dataclasses.replace(params, mass=9.0)`` and build a new model.
+
+    Checked when made (ValueError naming the field): finite real numbers of the default's shape;
+    mass, gravity, vlip_height, thruster_max_thrust, leg_length_min positive; the inertia of a
+    rigid body (symmetric, positive definite, principal moments obeying the triangle inequality);
+    leg_length_min < leg_length_max; hip_angle_max in (0, pi]; vlip_height a height the legs reach
+    (``_check_legs``). Hip and thruster offsets may be any finite positions: nothing in the model
+    needs them apart or bounded.
     """
 
     mass: float = _default("mass")  # kg
@@ -75,12 +83,48 @@ class HuskyParams:
         ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"HuskyParams.{name}: expected a positive value, got {getattr(self, name)}")
-        if self.leg_length_max <= self.leg_length_min:
-            raise ValueError("HuskyParams.leg_length_max: expected a value above leg_length_min")
+        self._check_inertia()
+        self._check_legs()
+
+    def _check_inertia(self) -> None:
+        """A rigid body's inertia: symmetric, positive definite, and its principal moments obey the
+        triangle inequality I_i + I_j >= I_k (I_i + I_j - I_k = 2 int x_k^2 dm; equal for a lamina)."""
         if not np.allclose(self.inertia, self.inertia.T, rtol=0, atol=1e-12):
             raise ValueError("HuskyParams.inertia: expected a symmetric 3x3 matrix")
-        if np.linalg.eigvalsh(self.inertia).min() <= 0:
-            raise ValueError("HuskyParams.inertia: expected a positive definite matrix")
+        moments = np.linalg.eigvalsh(self.inertia)  # ascending
+        shown = ", ".join(f"{m:.6g}" for m in moments)
+        if moments[0] <= 0:
+            raise ValueError(
+                f"HuskyParams.inertia: expected a positive definite matrix, got principal moments "
+                f"({shown}) kg m^2"
+            )
+        if moments[2] > (moments[0] + moments[1]) * (1 + 1e-12):
+            raise ValueError(
+                f"HuskyParams.inertia: principal moments ({shown}) kg m^2 are not those of a rigid body: "
+                f"the largest, {moments[2]:.6g}, exceeds the sum of the other two (triangle inequality)"
+            )
+
+    def _check_legs(self) -> None:
+        """Leg limits that a robot can have, and a VLIP height that its legs reach.
+
+        The VLIP's COM height y0 is taken by the stance legs with the body parallel to the slope
+        and the hips in the COM plane (Husky's geometry): the foot is l cos(phi) cos(gamma) below
+        its hip, so y0 must lie in [l_min cos^2(a), l_max], a = min(hip_angle_max, pi/2). The
+        hip offsets are not used: models in a rotated frame (the HROM plant's chart) move them.
+        """
+        if self.leg_length_max <= self.leg_length_min:
+            raise ValueError("HuskyParams.leg_length_max: expected a value above leg_length_min")
+        if self.hip_angle_max > math.pi:
+            raise ValueError(
+                f"HuskyParams.hip_angle_max: expected an angle in (0, pi] rad, got {self.hip_angle_max}"
+            )
+        lowest = self.leg_length_min * math.cos(min(self.hip_angle_max, math.pi / 2)) ** 2
+        if not lowest <= self.vlip_height <= self.leg_length_max:
+            raise ValueError(
+                f"HuskyParams.vlip_height: expected a COM height the legs reach, in [leg_length_min "
+                f"cos^2(hip_angle_max), leg_length_max] = [{lowest:.6g}, {self.leg_length_max:.6g}] m, "
+                f"got {self.vlip_height}"
+            )
 
     def vector(self) -> np.ndarray:
         """The parameter vector ``p`` of the generated functions (layout in ``generated/*.h``)."""

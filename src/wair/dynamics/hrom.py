@@ -3,14 +3,28 @@
 Conventions (see README): q = [p_B (m, world), roll, pitch, yaw (rad)], R_B = Rz Ry Rx,
 v = qdot, q_d = [q, q_L] with q_L = [phi_i, gamma_i (rad), l_i (m)] for legs FR, HR, FL, HL.
 Forces are in the world frame. Every method takes one state, shape (n,), or a batch, (N, n).
+
+Domain (``wair.dynamics.domain``): every method refuses a result that is not finite. Where M is
+inverted (``forward_dynamics``, ``state_derivative``, ``foothold_dynamics``) a pitch within
+``COS_PITCH_MIN`` of +-pi/2 is refused, and where leg states follow from footholds a foot within
+``MIN_LEG_LENGTH_FOR_ANGLES`` of its hip or on its hip's y axis.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..kernels import Compiled
+from ..kernels import Compiled, states
 from ..params import LEGS, HuskyParams
+from .domain import check_legs, check_pitch
+
+
+def _regular_chart(q: object, n: int, method: str, argument: str) -> np.ndarray:
+    """``q`` (n numbers per state, the pitch at index 4) as the kernels read it, checked as they
+    check it, and refused where |cos(pitch)| < ``COS_PITCH_MIN``. One state costs ~0.3 us."""
+    a = states(q, n, method, argument)
+    check_pitch(a, method, argument)
+    return a
 
 
 def leg_index(leg: int | str) -> int:
@@ -27,14 +41,16 @@ class Hrom(Compiled):
 
     def __init__(self, params: HuskyParams | None = None, emitter: str = "sympy") -> None:
         super().__init__(params, emitter)
-        k = self.kernel
+        k = self._method_kernel
         self._mass_matrix = k("mass_matrix")
         self._coriolis = k("coriolis")
         self._gravity = k("gravity")
         self._bias = k("bias")
         self._mass_matrix_and_bias = k("mass_matrix_and_bias")
         self._foot_positions = k("foot_positions")
+        self._foot_position = k("foot_position", "foot_positions")
         self._foot_jacobians = k("foot_jacobians")
+        self._foot_jacobian = k("foot_jacobian", "foot_jacobians")
         self._thruster_positions = k("thruster_positions")
         self._thruster_map = k("thruster_map")
         self._thrust_force = k("thrust_generalized_force")
@@ -42,6 +58,7 @@ class Hrom(Compiled):
         self._forward_dynamics = k("forward_dynamics")
         self._state_derivative = k("state_derivative")
         self._leg_states = k("leg_states_from_footholds")
+        self._foothold_legs = k("foothold_dynamics", "leg_states_from_footholds")
         self._foothold_dynamics = k("foothold_dynamics")
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -71,12 +88,12 @@ class Hrom(Compiled):
     def foot_position(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
         """Foot position p_f,i of ``leg`` (eq. 3), shape (3,) (batch: (N, 3)), m, world."""
         i = leg_index(leg)
-        return self._foot_positions(q_d, self._p)[..., i, :]
+        return self._foot_position(q_d, self._p)[..., i, :]
 
     def foot_jacobian(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
         """J_i = d p_f,i / d q_d, shape (3, 18) (batch: (N, 3, 18))."""
         i = leg_index(leg)
-        return self._foot_jacobians(q_d, self._p)[..., i, :, :]
+        return self._foot_jacobian(q_d, self._p)[..., i, :, :]
 
     def foot_jacobians(self, q_d: np.ndarray) -> np.ndarray:
         """All four J_i, shape (4, 3, 18) (batch: (N, 4, 3, 18))."""
@@ -104,22 +121,38 @@ class Hrom(Compiled):
         """vdot = M^-1 (u_e + sum_i J_i' lambda_i - h) (eq. 8), m/s^2 and rad/s^2.
 
         ``u_e`` (6) is the generalised thrust force, ``q_L`` (12) the leg states, ``lam`` (12)
-        the foot forces in N, world frame, legs FR, HR, FL, HL.
+        the foot forces in N, world frame, legs FR, HR, FL, HL. Refuses |cos(pitch)| <
+        ``COS_PITCH_MIN``, where the Euler chart is singular.
         """
+        q = _regular_chart(q, 6, "Hrom.forward_dynamics", "q")
         return self._forward_dynamics(q, v, u_e, q_L, lam, self._p)
 
     def leg_states_from_footholds(self, q: np.ndarray, feet: np.ndarray) -> np.ndarray:
-        """q_L (12) that puts the feet at ``feet`` (12, m, world, FR, HR, FL, HL): eq. 3 inverted."""
-        return self._leg_states(q, feet, self._p)
+        """q_L (12) that puts the feet at ``feet`` (12, m, world, FR, HR, FL, HL): eq. 3 inverted.
+
+        Refuses a foot closer than ``MIN_LEG_LENGTH_FOR_ANGLES`` to its hip (phi and gamma are
+        undefined there) or on its hip's y axis (phi is).
+        """
+        q_l = self._leg_states(q, feet, self._p)
+        check_legs(q_l, "Hrom.leg_states_from_footholds")
+        return q_l
 
     def foothold_dynamics(
         self, q: np.ndarray, v: np.ndarray, f_t: np.ndarray, feet: np.ndarray, lam: np.ndarray
     ) -> np.ndarray:
         """vdot of the body on footholds ``feet`` (12, m, world) with foot forces ``lam`` and
         thruster forces ``f_t`` (12 each, N, world): ``forward_dynamics`` with q_L from
-        ``leg_states_from_footholds`` and u_e = ``thrust_generalized_force(q, f_t)``, one call."""
+        ``leg_states_from_footholds`` and u_e = ``thrust_generalized_force(q, f_t)``, one call.
+
+        Refuses what those two refuse: a foot within ``MIN_LEG_LENGTH_FOR_ANGLES`` of its hip or on
+        its y axis, a pitch with |cos(pitch)| < ``COS_PITCH_MIN``."""
+        q = _regular_chart(q, 6, "Hrom.foothold_dynamics", "q")
+        check_legs(self._foothold_legs(q, feet, self._p), "Hrom.foothold_dynamics")
         return self._foothold_dynamics(q, v, f_t, feet, lam, self._p)
 
     def state_derivative(self, x: np.ndarray, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
-        """xdot = f(x, u, lambda) (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18)."""
+        """xdot = f(x, u, lambda) (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18).
+
+        Refuses |cos(pitch)| < ``COS_PITCH_MIN`` (pitch = x[4]), as ``forward_dynamics`` does."""
+        x = _regular_chart(x, 36, "Hrom.state_derivative", "x")
         return self._state_derivative(x, u, lam, self._p)

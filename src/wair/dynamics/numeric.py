@@ -30,14 +30,20 @@ How each quantity is obtained:
 
 Every method takes one state, shape ``(n,)``, or a batch, shape ``(N, n)``, evaluated by
 vectorised NumPy. In a call with several arguments a single state broadcasts against a batch;
-batched arguments must have the same N. Bad input raises ``ValueError`` naming the argument.
+batched arguments must have the same N. Bad input raises ``ValueError`` naming the method and
+the argument, as ``wair.Hrom`` does: arrays that are not real numbers (booleans, complex, extended
+precision, masked arrays), NaN or inf, states outside the domain of ``wair.dynamics.domain``
+(pitch at +-pi/2 where M is inverted, a foot at its hip), and results that are not finite.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..params import LEGS, HuskyParams
+from .domain import check_legs, check_pitch
 
 #: Default central-difference step of the Jacobians (m and rad), see the module docstring.
 FD_STEP = 1e-5
@@ -55,20 +61,47 @@ def _leg_index(leg: int | str) -> int:
     raise ValueError(f"leg: expected an index 0-3 or one of {LEGS}, got {leg!r}")
 
 
-def _states(method: str, **args: tuple[object, int]) -> tuple[list[np.ndarray], bool]:
+@dataclass(frozen=True)
+class _Call:
+    """One call of a public method: its name for messages, and whether it was batched."""
+
+    method: str
+    batched: bool
+
+    def state(self, a: np.ndarray) -> np.ndarray:
+        """An (N, n) argument as the caller shaped it: (n,) for one state."""
+        return a if self.batched else a[0]
+
+    def __call__(self, value: np.ndarray) -> np.ndarray:
+        """The result as the caller shaped it; a result that is not finite is refused."""
+        finite = np.isfinite(value).reshape(value.shape[0], int(np.prod(value.shape[1:]))).all(axis=1)
+        if not finite.all():
+            where = f" (state {int(np.flatnonzero(~finite)[0])} of the batch)" if self.batched else ""
+            raise ValueError(
+                f"{self.method}: the result is not finite (NaN or inf) although every input is finite"
+                f"{where}: the inputs lie outside the model's domain or the result overflows float64"
+            )
+        return self.state(value)
+
+
+def _states(method: str, **args: tuple[object, int]) -> tuple[list[np.ndarray], _Call]:
     """Check and stack the arguments ``name=(value, n)`` of ``method``.
 
     Returns the arguments as float arrays of shape (N, n), singles broadcast to the batch
-    size (N = 1 if nothing is batched), and whether any argument was batched.
+    size (N = 1 if nothing is batched), and the ``_Call`` that shapes and checks the result.
     """
     arrays, batch, batch_name = [], None, None
     for name, (value, n) in args.items():
         expected = f"shape ({n},) or (N, {n})"
+        if np.ma.isMaskedArray(value):
+            raise ValueError(
+                f"{method}: argument '{name}' is a masked array, whose masked entries have no value"
+            )
         try:
             a = np.asarray(value)
         except (TypeError, ValueError) as err:  # ragged sequences
             raise ValueError(f"{method}: argument '{name}' must be real numbers, {expected}") from err
-        if a.dtype.kind not in "biuf":
+        if a.dtype.kind not in "iuf" or a.dtype.itemsize > 8:  # no bools, no rounding of longdouble
             raise ValueError(
                 f"{method}: argument '{name}' must be real numbers, {expected}, got dtype {a.dtype}"
             )
@@ -84,12 +117,7 @@ def _states(method: str, **args: tuple[object, int]) -> tuple[list[np.ndarray], 
             batch, batch_name = a.shape[0], name
         arrays.append(a)
     size = 1 if batch is None else batch
-    return [np.broadcast_to(a, (size, a.shape[-1])) for a in arrays], batch is not None
-
-
-def _out(value: np.ndarray, batched: bool) -> np.ndarray:
-    """Drop the batch axis of a one-state result."""
-    return value if batched else value[0]
+    return [np.broadcast_to(a, (size, a.shape[-1])) for a in arrays], _Call(method, batch is not None)
 
 
 # ------------------------------------------------------------------------- rotations (N, 3, 3)
@@ -165,12 +193,11 @@ def _central_difference(fun, x: np.ndarray, step: float) -> np.ndarray:
 # ------------------------------------------------------------------------------------ model
 
 
-class NumericHrom:
-    """The HROM of one robot (``params``), in NumPy from first principles.
+class _Kernels:
+    """The numeric HROM on checked (N, n) float arrays: the physics of ``NumericHrom``, no checks.
 
-    Same methods and signatures as ``wair.Hrom``. ``fd_step`` (m and rad) is the
-    central-difference step of the foot and thruster Jacobians. ``params`` are read once, here,
-    as ``wair.Hrom`` does: build a new model after changing them.
+    ``fd_step`` (m and rad) is the central-difference step of the foot and thruster Jacobians.
+    ``params`` are read once, here, as ``wair.Hrom`` does: build a new model after changing them.
     """
 
     def __init__(self, params: HuskyParams | None = None, fd_step: float = FD_STEP) -> None:
@@ -187,8 +214,6 @@ class NumericHrom:
         self._inertia = np.array(params.inertia, dtype=float)
         self._hips = np.array(params.hip_offsets, dtype=float)
         self._thrusters = np.array(params.thruster_offsets, dtype=float)
-
-    # -- kernels on (N, n) arrays ------------------------------------------------------------
 
     def _mass(self, q: np.ndarray) -> np.ndarray:
         e = euler_rate_matrix(q[:, 3:6])
@@ -272,37 +297,43 @@ class NumericHrom:
         )
         return np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]
 
-    # -- public API (same as wair.Hrom) -------------------------------------------------------
+
+class NumericHrom(_Kernels):
+    """The HROM of one robot (``params``), in NumPy from first principles.
+
+    Same methods, signatures and checks as ``wair.Hrom``; ``fd_step`` (m and rad) is the
+    central-difference step of the foot and thruster Jacobians (see the module docstring).
+    """
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) = blockdiag(m I_3, E' I_B E), 6x6: kg on the position block, kg m^2 on the angles."""
-        (q,), b = _states("mass_matrix", q=(q, 6))
-        return _out(self._mass(q), b)
+        (q,), out = _states("NumericHrom.mass_matrix", q=(q, 6))
+        return out(self._mass(q))
 
     def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Coriolis and centrifugal vector [0, E' (I_B Edot Phidot + omega x I_B omega)], N and N m."""
-        (q, v), b = _states("coriolis", q=(q, 6), v=(v, 6))
-        return _out(self._coriolis(q, v), b)
+        (q, v), out = _states("NumericHrom.coriolis", q=(q, 6), v=(v, 6))
+        return out(self._coriolis(q, v))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Gravity vector [0, 0, m g, 0, 0, 0], N and N m."""
-        (q,), b = _states("gravity", q=(q, 6))
-        return _out(self._gravity(q), b)
+        (q,), out = _states("NumericHrom.gravity", q=(q, 6))
+        return out(self._gravity(q))
 
     def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """h(q, v) = Coriolis + gravity (eq. 8), N and N m."""
-        (q, v), b = _states("bias", q=(q, 6), v=(v, 6))
-        return _out(self._coriolis(q, v) + self._gravity(q), b)
+        (q, v), out = _states("NumericHrom.bias", q=(q, 6), v=(v, 6))
+        return out(self._coriolis(q, v) + self._gravity(q))
 
     def mass_matrix_and_bias(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(M(q), h(q, v)) in one call."""
-        (q, v), b = _states("mass_matrix_and_bias", q=(q, 6), v=(v, 6))
-        return _out(self._mass(q), b), _out(self._coriolis(q, v) + self._gravity(q), b)
+        (q, v), out = _states("NumericHrom.mass_matrix_and_bias", q=(q, 6), v=(v, 6))
+        return out(self._mass(q)), out(self._coriolis(q, v) + self._gravity(q))
 
     def foot_positions(self, q_d: np.ndarray) -> np.ndarray:
         """All four foot positions p_f,i (eq. 3), shape (4, 3) (batch: (N, 4, 3)), m, world."""
-        (q_d,), b = _states("foot_positions", q_d=(q_d, 18))
-        return _out(self._foot_positions(q_d), b)
+        (q_d,), out = _states("NumericHrom.foot_positions", q_d=(q_d, 18))
+        return out(self._foot_positions(q_d))
 
     def foot_position(self, q_d: np.ndarray, leg: int | str) -> np.ndarray:
         """Foot position p_f,i of ``leg`` (eq. 3), shape (3,) (batch: (N, 3)), m, world."""
@@ -316,28 +347,28 @@ class NumericHrom:
 
     def foot_jacobians(self, q_d: np.ndarray) -> np.ndarray:
         """All four J_i by central differences, shape (4, 3, 18) (batch: (N, 4, 3, 18))."""
-        (q_d,), b = _states("foot_jacobians", q_d=(q_d, 18))
-        return _out(self._foot_jacobians(q_d), b)
+        (q_d,), out = _states("NumericHrom.foot_jacobians", q_d=(q_d, 18))
+        return out(self._foot_jacobians(q_d))
 
     def thruster_positions(self, q: np.ndarray) -> np.ndarray:
         """Thruster positions p_t,i = p_B + R_B l_t,i (eq. 4), shape (4, 3), m, world."""
-        (q,), b = _states("thruster_positions", q=(q, 6))
-        return _out(self._thruster_positions(q), b)
+        (q,), out = _states("NumericHrom.thruster_positions", q=(q, 6))
+        return out(self._thruster_positions(q))
 
     def thruster_map(self, q: np.ndarray) -> np.ndarray:
         """B_t(q) = [(d p_t,i / dq)' ...] by central differences, 6x12, forces N world."""
-        (q,), b = _states("thruster_map", q=(q, 6))
-        return _out(self._thruster_map(q), b)
+        (q,), out = _states("NumericHrom.thruster_map", q=(q, 6))
+        return out(self._thruster_map(q))
 
     def thrust_generalized_force(self, q: np.ndarray, f_t: np.ndarray) -> np.ndarray:
         """u_e = B_t f_t for the thruster forces ``f_t`` (12, N, world, FR, HR, FL, HL)."""
-        (q, f_t), b = _states("thrust_generalized_force", q=(q, 6), f_t=(f_t, 12))
-        return _out((self._thruster_map(q) @ f_t[..., None])[..., 0], b)
+        (q, f_t), out = _states("NumericHrom.thrust_generalized_force", q=(q, 6), f_t=(f_t, 12))
+        return out((self._thruster_map(q) @ f_t[..., None])[..., 0])
 
     def wrench_generalized_force(self, q: np.ndarray, w: np.ndarray) -> np.ndarray:
         """u_e = [F, (R_B E)' tau] for a COM wrench ``w`` = [F (N), tau (N m)], world frame."""
-        (q, w), b = _states("wrench_generalized_force", q=(q, 6), w=(w, 6))
-        return _out((self._wrench_map(q) @ w[..., None])[..., 0], b)
+        (q, w), out = _states("NumericHrom.wrench_generalized_force", q=(q, 6), w=(w, 6))
+        return out((self._wrench_map(q) @ w[..., None])[..., 0])
 
     def forward_dynamics(
         self, q: np.ndarray, v: np.ndarray, u_e: np.ndarray, q_L: np.ndarray, lam: np.ndarray
@@ -347,13 +378,18 @@ class NumericHrom:
         ``u_e`` (6, N and N m) is the generalised thrust force, ``q_L`` (12) the leg states,
         ``lam`` (12) the foot forces in N, world frame, legs FR, HR, FL, HL.
         """
-        args, b = _states("forward_dynamics", q=(q, 6), v=(v, 6), u_e=(u_e, 6), q_L=(q_L, 12), lam=(lam, 12))
-        return _out(self._forward_dynamics(*args), b)
+        args, out = _states(
+            "NumericHrom.forward_dynamics", q=(q, 6), v=(v, 6), u_e=(u_e, 6), q_L=(q_L, 12), lam=(lam, 12)
+        )
+        check_pitch(out.state(args[0]), out.method, "q")
+        return out(self._forward_dynamics(*args))
 
     def leg_states_from_footholds(self, q: np.ndarray, feet: np.ndarray) -> np.ndarray:
         """q_L (12) that puts the feet at ``feet`` (12, m, world, FR, HR, FL, HL): eq. 3 inverted."""
-        (q, feet), b = _states("leg_states_from_footholds", q=(q, 6), feet=(feet, 12))
-        return _out(self._leg_states(q, feet), b)
+        (q, feet), out = _states("NumericHrom.leg_states_from_footholds", q=(q, 6), feet=(feet, 12))
+        legs = self._leg_states(q, feet)
+        check_legs(out.state(legs), out.method)
+        return out(legs)
 
     def foothold_dynamics(
         self, q: np.ndarray, v: np.ndarray, f_t: np.ndarray, feet: np.ndarray, lam: np.ndarray
@@ -361,17 +397,19 @@ class NumericHrom:
         """vdot of the body on footholds ``feet`` (12, m, world) with foot forces ``lam`` and
         thruster forces ``f_t`` (12 each, N, world), from Newton-Euler with the foot forces as
         COM wrenches (no leg kinematics)."""
-        args, b = _states(
-            "foothold_dynamics", q=(q, 6), v=(v, 6), f_t=(f_t, 12), feet=(feet, 12), lam=(lam, 12)
+        args, out = _states(
+            "NumericHrom.foothold_dynamics", q=(q, 6), v=(v, 6), f_t=(f_t, 12), feet=(feet, 12), lam=(lam, 12)
         )
-        return _out(self._foothold_dynamics(*args), b)
+        check_pitch(out.state(args[0]), out.method, "q")
+        return out(self._foothold_dynamics(*args))
 
     def state_derivative(self, x: np.ndarray, u: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """xdot = [v, qdot_L, vdot, u_L] (eq. 9), x = [q, q_L, v, qdot_L] (36), u = [u_e, u_L] (18).
 
         The massless legs are kinematic: u_L (12) are their joint accelerations.
         """
-        (x, u, lam), b = _states("state_derivative", x=(x, 36), u=(u, 18), lam=(lam, 12))
+        (x, u, lam), out = _states("NumericHrom.state_derivative", x=(x, 36), u=(u, 18), lam=(lam, 12))
+        check_pitch(out.state(x), out.method, "x")
         q, q_l, v, qdot_l = x[:, 0:6], x[:, 6:18], x[:, 18:24], x[:, 24:36]
         vdot = self._forward_dynamics(q, v, u[:, 0:6], q_l, lam)
-        return _out(np.concatenate([v, qdot_l, vdot, u[:, 6:18]], axis=1), b)
+        return out(np.concatenate([v, qdot_l, vdot, u[:, 6:18]], axis=1))

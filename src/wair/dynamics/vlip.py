@@ -7,6 +7,9 @@ along the slope; slope angles in radians.
 
 from __future__ import annotations
 
+import math
+from numbers import Real
+
 import numpy as np
 
 from ..kernels import Compiled
@@ -15,27 +18,71 @@ from ..params import HuskyParams
 DISCRETISATIONS = ("euler", "zoh")
 
 
+def time_step(dt: float) -> float:
+    """``dt`` as a float if it is a real number, finite and positive (s); bools are refused."""
+    if isinstance(dt, Real) and not isinstance(dt, bool | np.bool_):
+        try:
+            value = float(dt)
+        except OverflowError:
+            value = math.inf
+        if math.isfinite(value) and value > 0:
+            return value
+    raise ValueError(f"dt: expected a positive finite time step in s, got {dt!r:.40}")
+
+
+def _overflow(method: str, dt: float) -> ValueError:
+    return ValueError(
+        f"dt: the {method} discretisation over dt = {dt:.6g} s is not finite (F, G or g overflows "
+        "float64: the model grows by more than 1e308 over one step); take a smaller dt"
+    )
+
+
+def _finite_result(method: str, dt: float, matrices: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """Refuse a discretisation that overflowed: F, G, g must be finite."""
+    if not all(np.isfinite(m).all() for m in matrices):
+        raise _overflow(method, dt)
+    return matrices
+
+
+def _affine_model(a: object, b: object, c: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A (n, n), B (n, m), c (n,) as finite float arrays, or a ValueError naming the argument."""
+    out = []
+    for name, value in (("a", a), ("b", b), ("c", c)):
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "iuf" or arr.dtype.itemsize > 8 or not np.isfinite(arr).all():
+            raise ValueError(f"{name}: expected finite real numbers, got {arr.dtype} {arr.shape}")
+        out.append(arr.astype(float))
+    a, b, c = out
+    n = a.shape[0] if a.ndim == 2 else -1
+    if a.shape != (n, n) or b.ndim != 2 or b.shape[0] != n or c.shape != (n,):
+        shapes = f"{a.shape}, {b.shape}, {c.shape}"
+        raise ValueError(f"a, b, c: expected shapes (n, n), (n, m), (n,), got {shapes}")
+    return a, b, c
+
+
 def discretise_affine(
     a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float, method: str = "euler"
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Discrete x_{k+1} = F x_k + G u_k + g of xdot = A x + B u + c over a step ``dt`` (s).
 
     "euler": F = I + A dt, G = B dt, g = c dt (the paper's). "zoh": exact for inputs held
-    over the step, from the matrix exponential of [[A, B, c], [0, 0, 0]] dt.
+    over the step, from the matrix exponential of [[A, B, c], [0, 0, 0]] dt. A ``dt`` over which
+    the model overflows float64 (F, G or g not finite) is refused, not bounded beforehand.
     """
     if method not in DISCRETISATIONS:
         raise ValueError(f"method: expected one of {DISCRETISATIONS}, got {method!r}")
-    if not (isinstance(dt, int | float | np.floating) and np.isfinite(dt) and dt > 0):
-        raise ValueError(f"dt: expected a positive finite time step in s, got {dt!r}")
+    dt = time_step(dt)
+    a, b, c = _affine_model(a, b, c)
     n, m = b.shape
     if method == "euler":
-        return np.eye(n) + a * dt, b * dt, c * dt
+        return _finite_result(method, dt, (np.eye(n) + a * dt, b * dt, c * dt))
     from scipy.linalg import expm
 
     block = np.zeros((n + m + 1, n + m + 1))
     block[:n, :n], block[:n, n : n + m], block[:n, n + m] = a, b, c
-    e = expm(block * dt)
-    return e[:n, :n], e[:n, n : n + m], e[:n, n + m]
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = expm(block * dt)
+    return _finite_result(method, dt, (e[:n, :n], e[:n, n : n + m], e[:n, n + m]))
 
 
 def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -44,12 +91,15 @@ def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndar
     F = e^{A dt} and [G, g] = Phi [B, c] with Phi = int_0^dt e^{A s} ds, from a Taylor series of
     the 2x2 matrices in plain floats (Horner, with scaling and squaring), which is ten times
     faster than the block matrix exponential of ``wair.discretise_affine(..., "zoh")``; the
-    tests hold the two together to 1e-12.
+    tests hold the two together to 1e-12. Hot path (the MPC's re-linearisations): ``a`` is checked
+    only for finiteness here, and like ``discretise_affine`` a result that overflows is refused.
     """
     if a.shape != (2, 2):
         raise ValueError(f"zoh: expected a 2x2 A, got {a.shape}")
-    h = float(dt)
+    h = dt = time_step(dt)
     m00, m01, m10, m11 = float(a[0, 0]) * h, float(a[0, 1]) * h, float(a[1, 0]) * h, float(a[1, 1]) * h
+    if not math.isfinite(m00 + m01 + m10 + m11):  # also keeps the scaling loop below finite
+        raise ValueError(f"zoh: expected a finite A dt, got A = {a.tolist()}, dt = {dt!r}")
     squarings = 0
     while max(abs(m00) + abs(m01), abs(m10) + abs(m11)) > 0.5:
         m00, m01, m10, m11, h = 0.5 * m00, 0.5 * m01, 0.5 * m10, 0.5 * m11, 0.5 * h
@@ -73,8 +123,10 @@ def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndar
         f00, f01, f10, f11 = (
             f00 * f00 + f01 * f10, f00 * f01 + f01 * f11, f10 * f00 + f11 * f10, f10 * f01 + f11 * f11,
         )  # fmt: skip
+    if not all(map(math.isfinite, (f00, f01, f10, f11, q00, q01, q10, q11))):
+        raise _overflow("zoh", dt)
     phi = np.array([[q00, q01], [q10, q11]])
-    return np.array([[f00, f01], [f10, f11]]), phi @ b, phi @ c
+    return _finite_result("zoh", dt, (np.array([[f00, f01], [f10, f11]]), phi @ b, phi @ c))
 
 
 class Vlip(Compiled):
@@ -82,10 +134,11 @@ class Vlip(Compiled):
 
     def __init__(self, params: HuskyParams | None = None, emitter: str = "sympy") -> None:
         super().__init__(params, emitter)
-        self._com_accel = self.kernel("vlip_com_accel")
-        self._state_derivative = self.kernel("vlip_state_derivative")
-        self._thrust = self.kernel("vlip_thrust")
-        self._linearise = self.kernel("vlip_linearise")
+        self._com_accel = self._method_kernel("com_accel", "vlip_com_accel")
+        self._state_derivative = self._method_kernel("state_derivative", "vlip_state_derivative")
+        self._thrust = self._method_kernel("thrust", "vlip_thrust")
+        self._linearise = self._method_kernel("linearise", "vlip_linearise")
+        self._discretise = self._method_kernel("discretise", "vlip_linearise")
 
     def com_accel(self, x: np.ndarray, u: np.ndarray, x_cop: float | np.ndarray) -> np.ndarray:
         """xddot_com = -(x_cop - x_com) lambda_y / (m y0) - lambda_x / m, m/s^2 (eq. 12)."""
@@ -117,8 +170,10 @@ class Vlip(Compiled):
     def discretise(
         self, dt: float, method: str = "euler", *, x0: np.ndarray, u0: np.ndarray, x_cop: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(F, G, g) with x_{k+1} = F x_k + G u_k + g of the linearisation about (x0, u0, x_cop)."""
-        a, b, c = self.linearise(x0, u0, x_cop)
+        """(F, G, g) with x_{k+1} = F x_k + G u_k + g of the linearisation about (x0, u0, x_cop),
+        over a step ``dt`` (s) by ``method`` (see ``discretise_affine``, which refuses a ``dt``
+        over which the model overflows)."""
+        a, b, c = self._discretise(x0, u0, x_cop, self._p)
         if a.ndim != 2:
-            raise ValueError("discretise: expected one linearisation point, got a batch")
+            raise ValueError("Vlip.discretise: expected one linearisation point (x0, u0, x_cop), got a batch")
         return discretise_affine(a, b, c, dt, method)

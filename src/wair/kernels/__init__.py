@@ -3,12 +3,36 @@ classes (emitter choice and the parameter vector)."""
 
 from __future__ import annotations
 
+from importlib.util import find_spec
+
 import numpy as np
 
 from ..params import HuskyParams
-from . import _ext
+
+
+def _missing_extension(err: ImportError) -> ImportError:
+    """The error of an unbuilt checkout, or of an extension built for another Python or NumPy."""
+    built = find_spec(f"{__name__}._ext") is not None
+    state = f"cannot be loaded ({err})" if built else "is not built"
+    fix = ImportError(
+        f"wair's compiled extension {__name__}._ext {state}: build it from the checkout with "
+        "`make sim` or `pip install -e .` (needs a C compiler and NumPy)"
+    )
+    fix.__cause__, fix.__suppress_context__ = (err if built else None), True
+    return fix
+
+
+try:
+    from . import _ext
+except ImportError as err:
+    raise _missing_extension(err)  # noqa: B904 (the cause is set by _missing_extension)
 
 EMITTERS = ("sympy", "casadi")
+
+#: ``states(value, n, label, name)``: ``value`` as every kernel reads an argument ``name`` of n
+#: numbers (C-contiguous native float64, shape (n,) or (N, n), finite), or the ValueError a kernel
+#: labelled ``label`` raises: for checks of a model's domain made before a kernel is called.
+states = _ext.states
 
 
 class Compiled:
@@ -31,7 +55,15 @@ class Compiled:
         """The read-only parameter vector ``p`` every generated function takes last."""
         return self._p
 
-    def kernel(self, name: str) -> _ext.Kernel:
+    def kernel(self, name: str, label: str | None = None) -> _ext.Kernel:
         """The generated function ``name`` of this model's emitter, called with its arguments and
-        ``parameter_vector`` last: what a hot loop calls directly, without a method wrapper."""
-        return _ext.kernel(name, self.emitter)
+        ``parameter_vector`` last: what a hot loop calls directly, without a method wrapper.
+
+        Its error messages start with ``label`` (default ``name``). It checks its arguments and
+        refuses a non-finite result; the methods add the checks of the model's domain.
+        """
+        return _ext.kernel(name, self.emitter, name if label is None else label)
+
+    def _method_kernel(self, method: str, name: str | None = None) -> _ext.Kernel:
+        """The kernel ``name`` (default ``method``) whose errors name the method ``Class.method``."""
+        return self.kernel(method if name is None else name, f"{type(self).__name__}.{method}")

@@ -3,13 +3,17 @@
  * One Kernel object per (function, emitter). Calling it validates every argument (dtype,
  * shape, finiteness), names the argument and the expected shape on error, and evaluates one
  * state or loops a batch in C. Arguments of shape (n,) are one state; (N, n) is a batch of N
- * (for n = 1 also (N,)). The parameter vector is never batched.
+ * (for n = 1 also (N,)). The parameter vector is never batched. Any dtype, byte order and layout
+ * NumPy can hold is read as its native float64 copy would be, or refused; a masked array is
+ * refused. A non-finite result of finite inputs is refused too. Errors are prefixed with the
+ * kernel's label: the name of the API method that owns it, or the generated function's name.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_20_API_VERSION
 #include <numpy/arrayobject.h>
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "wair_registry.h"
@@ -19,47 +23,130 @@ typedef struct {
     const wair_function_info *info;
     wair_kernel fn;
     const char *emitter;
+    PyObject *label;     /* str: what error messages are prefixed with (the API method's name) */
+    const char *who;     /* UTF-8 of label, owned by it */
 } Kernel;
 
-static int is_param(const wair_function_info *info, int i) { return i == info->n_in - 1; }
+/* States per finiteness check of a batch's outputs: at most 64 x 42 doubles (21 kB, M and h)
+ * stay in a 32 kB L1 cache; more states per check make its loops longer and cheaper per entry. */
+#define CHECK_CHUNK 64
 
-/* Converts argument i to a C-contiguous float64 array; sets *batch to N or -1 (one state). */
-static PyArrayObject *convert(const wair_function_info *info, int i, PyObject *obj, npy_intp *batch) {
-    const char *name = info->in_names[i];
-    int n = info->in_sizes[i];
-    PyArrayObject *arr;
-    if (PyArray_CheckExact(obj) && PyArray_TYPE((PyArrayObject *)obj) == NPY_DOUBLE &&
-        PyArray_IS_C_CONTIGUOUS((PyArrayObject *)obj) && PyArray_ISALIGNED((PyArrayObject *)obj)) {
-        Py_INCREF(obj);
-        arr = (PyArrayObject *)obj;
-    } else {
-        /* Convert in two steps so that strings, booleans and objects are refused rather than
-         * parsed, and complex or extended precision is refused rather than truncated. */
-        PyArrayObject *raw = (PyArrayObject *)PyArray_FromAny(obj, NULL, 0, 0, 0, NULL);
-        if (raw && !PyArray_ISINTEGER(raw) && !PyArray_ISFLOAT(raw)) {
-            PyErr_Format(PyExc_ValueError, "%s: argument '%s' must be real numbers, shape (%d,) or (N, %d); got dtype %s",
-                         info->name, name, n, n, PyArray_DESCR(raw)->typeobj->tp_name);
-            Py_DECREF(raw);
-            return NULL;
-        }
-        PyArray_Descr *descr = PyArray_DescrFromType(NPY_DOUBLE);
-        arr = raw ? (PyArrayObject *)PyArray_FromAny((PyObject *)raw, descr, 0, 0, NPY_ARRAY_CARRAY_RO, NULL) : NULL;
-        if (!raw) Py_DECREF(descr);
-        Py_XDECREF(raw);
-        if (arr == NULL) {
-            PyObject *type, *value, *tb;
-            PyErr_Fetch(&type, &value, &tb);
-            PyObject *msg = value ? PyObject_Str(value) : NULL;
-            PyErr_Format(PyExc_ValueError,
-                         "%s: argument '%s' must be real numbers convertible to float64, shape (%d,) or (N, %d) (%s)",
-                         info->name, name, n, n, msg ? PyUnicode_AsUTF8(msg) : "not convertible");
-            Py_XDECREF(msg);
-            Py_XDECREF(type);
-            Py_XDECREF(value);
-            Py_XDECREF(tb);
-            return NULL;
-        }
+/* 1 if every entry is finite. A double is NaN or inf when its 11 exponent bits are all set, and
+ * then adding 1 to the exponent field carries into the sign bit. Integer AND, ADD and OR only, so
+ * that the compiler vectorises the loop with SSE2 alone (isfinite or double compares are not):
+ * this runs over every input and output of every call. Where GCC can dispatch at load time, an
+ * AVX2 clone halves the cost again (about 3 ns per state of M and h). */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+static int all_finite(const double *x, npy_intp n) {
+    const uint64_t exponent = 0x7ff0000000000000ULL, exponent_one = 0x0010000000000000ULL;
+    uint64_t carry = 0;
+    for (npy_intp k = 0; k < n; k++) {
+        uint64_t bits;
+        memcpy(&bits, &x[k], sizeof bits);
+        carry |= (bits & exponent) + exponent_one;
     }
+    return !(carry >> 63);
+}
+
+static npy_intp first_non_finite(const double *x, npy_intp n) {
+    for (npy_intp k = 0; k < n; k++)
+        if (!isfinite(x[k])) return k;
+    return -1;
+}
+
+/* 1 if obj is a numpy.ma.MaskedArray, 0 if not, -1 with an exception set. Only ndarray
+ * subclasses are looked at, and numpy.ma is imported already if obj is one of its arrays. */
+static int is_masked_array(PyObject *obj) {
+    if (!PyArray_Check(obj) || PyArray_CheckExact(obj)) return 0;
+    PyObject *name = PyUnicode_FromString("numpy.ma");
+    PyObject *ma = name ? PyImport_GetModule(name) : NULL;
+    Py_XDECREF(name);
+    if (!ma) return PyErr_Occurred() ? -1 : 0;
+    PyObject *cls = PyObject_GetAttrString(ma, "MaskedArray");
+    Py_DECREF(ma);
+    if (!cls) return -1;
+    int masked = PyObject_IsInstance(obj, cls);
+    Py_DECREF(cls);
+    return masked;
+}
+
+/* Replaces the pending exception by a ValueError (or, for a MemoryError, a MemoryError) that
+ * names the argument, the expected shape and the size the conversion needed. */
+static void conversion_error(const char *who, const char *name, int n, npy_intp size) {
+    PyObject *type, *value, *tb;
+    PyErr_Fetch(&type, &value, &tb);
+    int memory = type && PyErr_GivenExceptionMatches(type, PyExc_MemoryError);
+    PyObject *msg = value ? PyObject_Str(value) : NULL;
+    const char *text = msg ? PyUnicode_AsUTF8(msg) : NULL;
+    if (!text) PyErr_Clear();
+    char gb[32];
+    PyOS_snprintf(gb, sizeof gb, "%.3g", 8e-9 * (double)size);
+    if (memory && size >= 0)
+        PyErr_Format(PyExc_MemoryError,
+                     "%s: argument '%s' (%ld numbers) needs %s GB as contiguous float64, more than can be "
+                     "allocated: pass a smaller batch",
+                     who, name, (long)size, gb);
+    else if (memory)
+        PyErr_Format(PyExc_MemoryError, "%s: argument '%s' needs more memory than can be allocated: pass a smaller batch",
+                     who, name);
+    else
+        PyErr_Format(PyExc_ValueError,
+                     "%s: argument '%s' must be real numbers convertible to float64, shape (%d,) or (N, %d) (%s)",
+                     who, name, n, n, text ? text : "not convertible");
+    Py_XDECREF(msg);
+    Py_XDECREF(type);
+    Py_XDECREF(value);
+    Py_XDECREF(tb);
+}
+
+/* Argument `name` as a C-contiguous, aligned, native-byte-order float64 ndarray; NULL on error. */
+static PyArrayObject *as_float64(const char *who, const char *name, int n, PyObject *obj) {
+    /* The fast path, taken by every hot loop: an exact ndarray already in the layout the C reads.
+     * ISBEHAVED_RO is aligned and in native byte order (a '>f8' array is NPY_DOUBLE too). */
+    if (PyArray_CheckExact(obj) && PyArray_TYPE((PyArrayObject *)obj) == NPY_DOUBLE &&
+        PyArray_IS_C_CONTIGUOUS((PyArrayObject *)obj) && PyArray_ISBEHAVED_RO((PyArrayObject *)obj)) {
+        Py_INCREF(obj);
+        return (PyArrayObject *)obj;
+    }
+    int masked = is_masked_array(obj);
+    if (masked < 0) return NULL;
+    if (masked) {
+        PyErr_Format(PyExc_ValueError,
+                     "%s: argument '%s' is a masked array, and its masked entries have no value: pass "
+                     "np.ma.filled(%s, value) (or %s.data to ignore the mask), shape (%d,) or (N, %d)",
+                     who, name, name, name, n, n);
+        return NULL;
+    }
+    /* Two steps, so that strings, booleans and objects are refused rather than parsed, and
+     * complex or extended precision is refused rather than truncated (the cast must be safe).
+     * ENSUREARRAY drops subclasses (np.matrix); the native float64 descr swaps bytes. */
+    PyArrayObject *raw = (PyArrayObject *)PyArray_FromAny(obj, NULL, 0, 0, NPY_ARRAY_ENSUREARRAY, NULL);
+    if (!raw) {
+        conversion_error(who, name, n, -1);
+        return NULL;
+    }
+    if (!PyArray_ISINTEGER(raw) && !PyArray_ISFLOAT(raw)) {
+        PyErr_Format(PyExc_ValueError, "%s: argument '%s' must be real numbers, shape (%d,) or (N, %d); got dtype %s",
+                     who, name, n, n, PyArray_DESCR(raw)->typeobj->tp_name);
+        Py_DECREF(raw);
+        return NULL;
+    }
+    PyArray_Descr *descr = PyArray_DescrFromType(NPY_DOUBLE);
+    PyArrayObject *arr = (PyArrayObject *)PyArray_FromAny(
+        (PyObject *)raw, descr, 0, 0, NPY_ARRAY_IN_ARRAY | NPY_ARRAY_ENSUREARRAY, NULL);
+    if (!arr) conversion_error(who, name, n, PyArray_SIZE(raw));
+    Py_DECREF(raw);
+    return arr;
+}
+
+/* Converts argument `name` of n numbers (see as_float64) and checks its shape, (n,) or, if
+ * `batched`, (N, n), and its finiteness; sets *batch to N, or to -1 for one state. */
+static PyArrayObject *convert(const char *who, const char *name, int n, int batched, PyObject *obj,
+                              npy_intp *batch) {
+    PyArrayObject *arr = as_float64(who, name, n, obj);
+    if (!arr) return NULL;
     int nd = PyArray_NDIM(arr);
     npy_intp *dims = PyArray_DIMS(arr);
     *batch = -1;
@@ -68,10 +155,10 @@ static PyArrayObject *convert(const wair_function_info *info, int i, PyObject *o
         ok = 1;
     } else if (nd == 0 && n == 1) {
         ok = 1;
-    } else if (!is_param(info, i) && nd == 2 && dims[1] == n) {
+    } else if (batched && nd == 2 && dims[1] == n) {
         ok = 1;
         *batch = dims[0];
-    } else if (!is_param(info, i) && nd == 1 && n == 1) {
+    } else if (batched && nd == 1 && n == 1) {
         ok = 1;
         *batch = dims[0];
     }
@@ -81,37 +168,107 @@ static PyArrayObject *convert(const wair_function_info *info, int i, PyObject *o
         for (int d = 0; d < nd && len < 100; d++)
             len += (size_t)snprintf(shape + len, sizeof shape - len, d ? ", %ld" : "%ld", (long)dims[d]);
         snprintf(shape + len, sizeof shape - len, nd == 1 ? ",)" : ")");
-        if (is_param(info, i))
-            PyErr_Format(PyExc_ValueError, "%s: argument '%s' must have shape (%d,), got %s",
-                         info->name, name, n, shape);
+        if (!batched)
+            PyErr_Format(PyExc_ValueError, "%s: argument '%s' must have shape (%d,), got %s", who, name, n, shape);
         else
             PyErr_Format(PyExc_ValueError, "%s: argument '%s' must have shape (%d,) or (N, %d), got %s",
-                         info->name, name, n, n, shape);
+                         who, name, n, n, shape);
         Py_DECREF(arr);
         return NULL;
     }
     const double *data = (const double *)PyArray_DATA(arr);
     npy_intp total = PyArray_SIZE(arr);
-    for (npy_intp k = 0; k < total; k++) {
-        if (!isfinite(data[k])) {
-            PyErr_Format(PyExc_ValueError, "%s: argument '%s' contains NaN or inf (flat index %ld)",
-                         info->name, name, (long)k);
-            Py_DECREF(arr);
-            return NULL;
-        }
+    if (!all_finite(data, total)) {
+        PyErr_Format(PyExc_ValueError, "%s: argument '%s' contains NaN or inf (flat index %ld)", who, name,
+                     (long)first_non_finite(data, total));
+        Py_DECREF(arr);
+        return NULL;
     }
     return arr;
+}
+
+/* A fresh float64 output array, or NULL with a MemoryError naming the output and its size. */
+static PyObject *new_output(const char *who, const char *name, int nd, npy_intp *dims, npy_intp batch) {
+    PyObject *out = PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
+    if (out) return out;
+    double bytes = 8.0;
+    for (int d = 0; d < nd; d++) bytes *= (double)dims[d];
+    char gb[32];
+    PyOS_snprintf(gb, sizeof gb, "%.3g", 1e-9 * bytes);
+    PyErr_Clear();
+    PyErr_Format(PyExc_MemoryError,
+                 "%s: the result '%s' of a batch of %ld states needs %s GB, more than can be allocated: "
+                 "split the batch",
+                 who, name, (long)batch, gb);
+    return NULL;
+}
+
+/* Evaluates the kernel on converted inputs into the allocated outputs: one state (batch < 0)
+ * or a loop over the batch, where an input with batches[i] < 0 is shared by every state.
+ *
+ * Finite inputs can still give a non-finite result (a singular configuration, or an overflow of
+ * float64): it is refused here, once for every function, rather than passed on. A batch is
+ * checked by chunks of CHECK_CHUNK states, while their outputs are in cache. Returns 0, or -1
+ * with a ValueError naming the output and the state. */
+static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches, npy_intp batch, PyObject **outs) {
+    const wair_function_info *info = self->info;
+    const double *in[WAIR_MAX_IN];
+    double *out[WAIR_MAX_OUT];
+    npy_intp out_size[WAIR_MAX_OUT];
+    for (int i = 0; i < info->n_in; i++) in[i] = (const double *)PyArray_DATA(arrs[i]);
+    for (int j = 0; j < info->n_out; j++) {
+        out[j] = (double *)PyArray_DATA((PyArrayObject *)outs[j]);
+        out_size[j] = 1;
+        for (int d = 0; d < info->out_ndim[j]; d++) out_size[j] *= info->out_shape[j][d];
+    }
+    npy_intp bad_k = -1;
+    int bad_j = -1;
+    if (batch < 0) {
+        self->fn(in, out);
+        for (int j = 0; j < info->n_out && bad_j < 0; j++)
+            if (!all_finite(out[j], out_size[j])) bad_j = j;
+    } else {
+        /* One thread on purpose: on a shared machine, worker threads that wait for a busy core
+         * cost more than they save. The GIL is released, so callers can split. */
+        Py_BEGIN_ALLOW_THREADS
+        for (npy_intp k0 = 0; k0 < batch && bad_j < 0; k0 += CHECK_CHUNK) {
+            npy_intp k1 = k0 + CHECK_CHUNK < batch ? k0 + CHECK_CHUNK : batch;
+            for (npy_intp k = k0; k < k1; k++) {
+                const double *ink[WAIR_MAX_IN];
+                double *outk[WAIR_MAX_OUT];
+                for (int i = 0; i < info->n_in; i++) ink[i] = batches[i] >= 0 ? in[i] + k * info->in_sizes[i] : in[i];
+                for (int j = 0; j < info->n_out; j++) outk[j] = out[j] + k * out_size[j];
+                self->fn(ink, outk);
+            }
+            for (int j = 0; j < info->n_out && bad_j < 0; j++) {
+                const double *chunk = out[j] + k0 * out_size[j];
+                if (!all_finite(chunk, (k1 - k0) * out_size[j])) {
+                    bad_j = j;
+                    bad_k = k0 + first_non_finite(chunk, (k1 - k0) * out_size[j]) / out_size[j];
+                }
+            }
+        }
+        Py_END_ALLOW_THREADS
+    }
+    if (bad_j < 0) return 0;
+    char where[64] = "";
+    if (bad_k >= 0) snprintf(where, sizeof where, " (state %ld of the batch)", (long)bad_k);
+    PyErr_Format(PyExc_ValueError,
+                 "%s: the result '%s' is not finite (NaN or inf) although every input is finite%s: the inputs "
+                 "lie outside the model's domain (a singular configuration) or the result overflows float64",
+                 self->who, info->out_names[bad_j], where);
+    return -1;
 }
 
 static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
     const wair_function_info *info = self->info;
     if (kwargs && PyDict_Size(kwargs)) {
-        PyErr_Format(PyExc_TypeError, "%s: takes positional arguments only", info->name);
+        PyErr_Format(PyExc_TypeError, "%s: takes positional arguments only", self->who);
         return NULL;
     }
     Py_ssize_t nargs = PyTuple_GET_SIZE(args);
     if (nargs != info->n_in) {
-        PyErr_Format(PyExc_TypeError, "%s: expected %d arguments, got %zd", info->name, info->n_in, nargs);
+        PyErr_Format(PyExc_TypeError, "%s: expected %d arguments, got %zd", self->who, info->n_in, nargs);
         return NULL;
     }
     PyArrayObject *arrs[WAIR_MAX_IN] = {0};
@@ -120,12 +277,14 @@ static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
     npy_intp batch = -1;
     PyObject *result = NULL;
     for (int i = 0; i < info->n_in; i++) {
-        arrs[i] = convert(info, i, PyTuple_GET_ITEM(args, i), &batches[i]);
+        /* The last argument, the parameter vector, is never batched. */
+        arrs[i] = convert(self->who, info->in_names[i], info->in_sizes[i], i < info->n_in - 1,
+                          PyTuple_GET_ITEM(args, i), &batches[i]);
         if (!arrs[i]) goto done;
         if (batches[i] >= 0) {
             if (batch >= 0 && batches[i] != batch) {
                 PyErr_Format(PyExc_ValueError, "%s: argument '%s' has a batch of %ld states, others have %ld",
-                             info->name, info->in_names[i], (long)batches[i], (long)batch);
+                             self->who, info->in_names[i], (long)batches[i], (long)batch);
                 goto done;
             }
             batch = batches[i];
@@ -136,35 +295,10 @@ static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
         int nd = 0;
         if (batch >= 0) dims[nd++] = batch;
         for (int d = 0; d < info->out_ndim[j]; d++) dims[nd++] = info->out_shape[j][d];
-        outs[j] = PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
+        outs[j] = new_output(self->who, info->out_names[j], nd, dims, batch);
         if (!outs[j]) goto done;
     }
-    {
-        const double *in[WAIR_MAX_IN];
-        double *out[WAIR_MAX_OUT];
-        npy_intp out_size[WAIR_MAX_OUT];
-        for (int i = 0; i < info->n_in; i++) in[i] = (const double *)PyArray_DATA(arrs[i]);
-        for (int j = 0; j < info->n_out; j++) {
-            out[j] = (double *)PyArray_DATA((PyArrayObject *)outs[j]);
-            out_size[j] = 1;
-            for (int d = 0; d < info->out_ndim[j]; d++) out_size[j] *= info->out_shape[j][d];
-        }
-        if (batch < 0) {
-            self->fn(in, out);
-        } else {
-            /* One thread on purpose: on a shared machine, worker threads that wait for a busy
-             * core cost more than they save. The GIL is released, so callers can split. */
-            Py_BEGIN_ALLOW_THREADS
-            for (npy_intp k = 0; k < batch; k++) {
-                const double *ink[WAIR_MAX_IN];
-                double *outk[WAIR_MAX_OUT];
-                for (int i = 0; i < info->n_in; i++) ink[i] = batches[i] >= 0 ? in[i] + k * info->in_sizes[i] : in[i];
-                for (int j = 0; j < info->n_out; j++) outk[j] = out[j] + k * out_size[j];
-                self->fn(ink, outk);
-            }
-            Py_END_ALLOW_THREADS
-        }
-    }
+    if (evaluate(self, arrs, batches, batch, outs) < 0) goto done;
     if (info->n_out == 1) {
         result = outs[0];
         outs[0] = NULL;
@@ -183,7 +317,12 @@ done:
 }
 
 static PyObject *Kernel_repr(Kernel *self) {
-    return PyUnicode_FromFormat("<wair kernel %s (%s)>", self->info->name, self->emitter);
+    return PyUnicode_FromFormat("<wair kernel %s (%s) as %U>", self->info->name, self->emitter, self->label);
+}
+
+static void Kernel_dealloc(Kernel *self) {
+    Py_XDECREF(self->label);
+    Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
 static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
@@ -199,7 +338,10 @@ static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
     return Py_BuildValue("{sssssNsN}", "name", info->name, "emitter", self->emitter, "inputs", ins, "outputs", outs);
 }
 
+static PyObject *Kernel_get_label(Kernel *self, void *closure) { return Py_NewRef(self->label); }
+
 static PyGetSetDef Kernel_getset[] = {
+    {"label", (getter)Kernel_get_label, NULL, "The name error messages start with.", NULL},
     {"signature", (getter)Kernel_get_signature, NULL, "Names and sizes of the inputs, names and shapes of the outputs.", NULL},
     {NULL},
 };
@@ -212,12 +354,14 @@ static PyTypeObject KernelType = {
     .tp_doc = "A generated C function; call it with its arguments in order.",
     .tp_call = (ternaryfunc)Kernel_call,
     .tp_repr = (reprfunc)Kernel_repr,
+    .tp_dealloc = (destructor)Kernel_dealloc,
     .tp_getset = Kernel_getset,
 };
 
 static PyObject *kernel(PyObject *module, PyObject *args) {
     const char *name, *emitter;
-    if (!PyArg_ParseTuple(args, "ss", &name, &emitter)) return NULL;
+    PyObject *label = NULL;
+    if (!PyArg_ParseTuple(args, "ss|U", &name, &emitter, &label)) return NULL;
     int use_casadi;
     if (strcmp(emitter, "sympy") == 0) use_casadi = 0;
     else if (strcmp(emitter, "casadi") == 0) use_casadi = 1;
@@ -227,8 +371,15 @@ static PyObject *kernel(PyObject *module, PyObject *args) {
     }
     for (int f = 0; f < WAIR_N_FUNCTIONS; f++) {
         if (strcmp(WAIR_FUNCTIONS[f].name, name) == 0) {
-            Kernel *k = PyObject_New(Kernel, &KernelType);
-            if (!k) return NULL;
+            PyObject *who = label ? Py_NewRef(label) : PyUnicode_FromString(name);
+            const char *who_c = who ? PyUnicode_AsUTF8(who) : NULL;
+            Kernel *k = who_c ? PyObject_New(Kernel, &KernelType) : NULL;
+            if (!k) {
+                Py_XDECREF(who);
+                return NULL;
+            }
+            k->label = who;
+            k->who = who_c;
             k->info = &WAIR_FUNCTIONS[f];
             k->fn = use_casadi ? WAIR_FUNCTIONS[f].casadi : WAIR_FUNCTIONS[f].sympy;
             k->emitter = use_casadi ? "casadi" : "sympy";
@@ -239,6 +390,20 @@ static PyObject *kernel(PyObject *module, PyObject *args) {
     return NULL;
 }
 
+static PyObject *states(PyObject *module, PyObject *args) {
+    PyObject *obj, *label;
+    int n;
+    const char *name;
+    if (!PyArg_ParseTuple(args, "OiUs", &obj, &n, &label, &name)) return NULL;
+    if (n < 1) {
+        PyErr_SetString(PyExc_ValueError, "states: n must be at least 1");
+        return NULL;
+    }
+    const char *who = PyUnicode_AsUTF8(label);
+    npy_intp batch;
+    return who ? (PyObject *)convert(who, name, n, 1, obj, &batch) : NULL;
+}
+
 static PyObject *names(PyObject *module, PyObject *unused) {
     PyObject *out = PyList_New(WAIR_N_FUNCTIONS);
     for (int f = 0; f < WAIR_N_FUNCTIONS; f++) PyList_SET_ITEM(out, f, PyUnicode_FromString(WAIR_FUNCTIONS[f].name));
@@ -246,8 +411,13 @@ static PyObject *names(PyObject *module, PyObject *unused) {
 }
 
 static PyMethodDef methods[] = {
-    {"kernel", kernel, METH_VARARGS, "kernel(name, emitter) -> the generated function `name` of `emitter`."},
+    {"kernel", kernel, METH_VARARGS,
+     "kernel(name, emitter, label=name) -> the generated function `name` of `emitter`; its error messages "
+     "start with `label`."},
     {"names", names, METH_NOARGS, "Names of every generated function."},
+    {"states", states, METH_VARARGS,
+     "states(obj, n, label, name) -> obj as the kernels read an argument `name` of n numbers: a C-contiguous "
+     "native float64 array of shape (n,) or (N, n), finite; or the ValueError a kernel labelled `label` raises."},
     {NULL, NULL, 0, NULL},
 };
 
