@@ -28,20 +28,22 @@ from _report import RESULTS, cpu
 import wair
 from wair.control.hrom import ForceDistribution, ThrustAllocator
 from wair.geometry import rotation_zyx, slope_rotation
-from wair.sim.hrom import HromPlant, closed_loop
-from wair.sim.vlip import Scenario, simulate
+from wair.sim.hrom import closed_loop, run_hrom
+from wair.sim.plant import HromPlant
+from wair.sim.scenario import Scenario
+from wair.sim.vlip import simulate
 
 PASSES = 5
 TARGET = 20.0  # x real time
 
 
 def _loop(scenario: Scenario) -> tuple[float, dict, dict]:
-    """Median wall time of PASSES runs, the timings of the median run and its violations."""
+    """Median wall time of PASSES runs, the timings of the median run and its violation counts."""
     closed_loop(Scenario(duration=0.2))  # warm imports and caches
     runs = [closed_loop(scenario) for _ in range(PASSES)]
     runs.sort(key=lambda r: r.wall_time_s)
     mid = runs[len(runs) // 2]
-    return mid.wall_time_s, mid.timings, mid.violations
+    return mid.wall_time_s, mid.timings, {k: int(v.sum()) for k, v in mid.flags.items()}
 
 
 def _per_call(fn, n: int) -> float:
@@ -57,9 +59,9 @@ def _per_call(fn, n: int) -> float:
 
 def parts() -> dict[str, float]:
     p = wair.HuskyParams()
-    alpha = np.radians(40.0)
-    s = slope_rotation(alpha)
-    plant = HromPlant(p, alpha)
+    slope = np.radians(40.0)
+    s = slope_rotation(slope)
+    plant = HromPlant(p, slope)
     x = plant.state(s @ [0, 0, 0.4], s @ rotation_zyx([0.0, 0.7, 0.0]), s @ [0.3, 0, 0], np.zeros(3))
     feet = (s @ np.column_stack([p.hip_offsets[:, :2], np.zeros(4)]).T).T
     rng = np.random.default_rng(0)
@@ -103,6 +105,9 @@ def main() -> None:
     wall20, timings20, violations20 = _loop(Scenario(params={"thruster_max_thrust": 20.0}))
     print("parts ...", flush=True)
     per = parts()
+    verdict20 = run_hrom(Scenario(params={"thruster_max_thrust": 20.0}), compare_vlip=False).summary[
+        "failure"
+    ]
 
     def ok(x: float) -> str:
         return "met" if x >= TARGET else "NOT met"
@@ -131,6 +136,14 @@ def main() -> None:
         f"{wair.HuskyParams().thruster_max_thrust:g} N "
         f"thrusters), {violations20['thrust']} of 1000 (20 N). Each saturated step solves the allocation "
         "QP; the rest of the steps take the closed-form minimum-norm allocation.",
+        "",
+        "Verdict with 20 N thrusters: "
+        + (
+            "succeeded"
+            if verdict20 is None
+            else f"failed on {verdict20['constraint']} at {verdict20['time_s']:.2f} s: {verdict20['reason']}"
+        )
+        + ".",
         "",
         "## Parts, per call (us)",
         "",

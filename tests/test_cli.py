@@ -16,8 +16,10 @@ from PIL import Image
 
 import wair
 from wair import cli
+from wair.report.files import read_log
+from wair.report.folder import MARKER
 from wair.report.vlip_figures import FIGURES
-from wair.sim.vlip import LOG_COLUMNS, read_log
+from wair.sim.schema import LOG_COLUMNS
 
 REQUIRED_LOG = ("t", "x", "xdot", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lambda_y", "F_x", "F_y",
                 "solve_us", "iterations", "status")  # fmt: skip
@@ -34,7 +36,7 @@ def _wair_script() -> str:
 
 def _leftovers(folder: Path) -> list[str]:
     """What a run left in ``folder``, less the marker that says the folder is wair's."""
-    return sorted(p.name for p in folder.iterdir() if p.name != cli.MARKER) if folder.exists() else []
+    return sorted(p.name for p in folder.iterdir() if p.name != MARKER) if folder.exists() else []
 
 
 def test_a_folder_wair_did_not_write_is_never_replaced(tmp_path, capsys):
@@ -42,7 +44,7 @@ def test_a_folder_wair_did_not_write_is_never_replaced(tmp_path, capsys):
     (theirs / "sub").mkdir(parents=True)
     (theirs / "sub" / "thesis.tex").write_text("x")
     assert cli.main(["simulate", "--duration", "0.05", "--no-figures", "--out", str(theirs)]) == 2
-    assert "was not written by wair" in capsys.readouterr().err
+    assert "has no list of the files wair wrote" in capsys.readouterr().err
     assert (theirs / "sub" / "thesis.tex").read_text() == "x" and _leftovers(tmp_path) == ["theirs"]
     ours = tmp_path / "ours"
     assert cli.main(["simulate", "--duration", "0.05", "--no-figures", "--out", str(ours)]) == 0
@@ -104,10 +106,12 @@ def test_cli_log_is_the_python_log(sim_out):
 def test_no_figures_and_replacing_an_existing_folder(tmp_path, capsys):
     out = tmp_path / "sim"
     out.mkdir()
-    (out / "stale.txt").write_text("old")
-    (out / cli.MARKER).write_text("")  # an earlier run's folder: replaced whole
+    (out / "stale.png").write_text("old")
+    (out / "notes.txt").write_text("mine")
+    (out / MARKER).write_text('{"written_by": "wair", "files": ["stale.png"]}')  # an earlier run's
     assert cli.main(["simulate", "--duration", "0.2", "--no-figures", "--out", str(out)]) == 0
-    assert _leftovers(out) == ["log.csv", "summary.json"]
+    assert _leftovers(out) == ["log.csv", "notes.txt", "summary.json"]  # wair's replaced, the user's kept
+    assert (out / "notes.txt").read_text() == "mine"
     assert _leftovers(tmp_path) == ["sim"]
     printed = capsys.readouterr()
     assert str(out) in printed.out and "log.csv" in printed.out and "summary.json" in printed.out
@@ -140,6 +144,64 @@ def test_output_path_that_cannot_be_written(tmp_path, capsys):
     assert _leftovers(tmp_path) == ["file.txt"]
 
 
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [(["simulate", "--out", "~nosuchuser-wair/x"], "no such user"),
+     (["simulate", "--out", "a" * 300], "too long"),
+     (["simulate", "--out", ""], "expected a folder name"),
+     (["sweep", "--jobs", "99999999999999999999"], "--jobs"),
+     (["simulate", "--horizon", "9" * 5000], "--horizon")],
+)  # fmt: skip
+def test_bad_names_and_counts_exit_2_with_one_line(tmp_path, monkeypatch, capsys, args, needle):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main([*args, "--duration", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ": error: " in err and needle in err
+    assert _leftovers(tmp_path) == []
+
+
+def test_a_symlinked_out_is_followed_and_kept(tmp_path):
+    link = tmp_path / "link"
+    link.symlink_to(tmp_path / "scratch" / "sim")  # dangling, its parent missing too
+    for _ in range(2):
+        assert cli.main(["simulate", "--duration", "0.1", "--no-figures", "--out", str(link)]) == 0
+        assert link.is_symlink() and _leftovers(link) == ["log.csv", "summary.json"]
+    assert _leftovers(tmp_path) == ["link", "scratch"] and _leftovers(tmp_path / "scratch") == ["sim"]
+
+
+def test_interrupt_keeps_the_previous_results(tmp_path, monkeypatch, capsys):
+    import wair.report.vlip_figures
+
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", "--duration", "0.1", "--no-figures", "--out", str(out)]) == 0
+    before = (out / "log.csv").read_text()
+
+    def ctrl_c(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(wair.report.vlip_figures, "write_figures", ctrl_c)
+    capsys.readouterr()
+    assert cli.main(["simulate", "--duration", "0.2", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err == f"wair simulate: interrupted by SIGINT; --out {out} keeps its previous results\n"
+    assert (out / "log.csv").read_text() == before and _leftovers(tmp_path) == ["sim"]
+
+
+def test_a_stdout_that_fails_cannot_stop_the_results(tmp_path, monkeypatch, capsys):
+    class Closed:
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(sys, "stdout", Closed())
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", "--duration", "0.1", "--no-figures", "--out", str(out)]) == 0
+    assert _leftovers(out) == ["log.csv", "summary.json"]
+    assert capsys.readouterr().err == ""  # a closed pipe is no error (`wair ... | head`)
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
 def test_read_only_parent(tmp_path, capsys):
     ro = tmp_path / "ro"
@@ -152,7 +214,7 @@ def test_read_only_parent(tmp_path, capsys):
         ro.chmod(0o700)
 
 
-def test_failure_midway_leaves_nothing(tmp_path, monkeypatch):
+def test_failure_midway_leaves_nothing(tmp_path, monkeypatch, capsys):
     import wair.report.vlip_figures
 
     def boom(*args, **kwargs):
@@ -160,21 +222,24 @@ def test_failure_midway_leaves_nothing(tmp_path, monkeypatch):
 
     monkeypatch.setattr(wair.report.vlip_figures, "write_figures", boom)
     out = tmp_path / "new" / "sim"
-    with pytest.raises(RuntimeError, match="figure failed"):
-        cli.main(["simulate", "--duration", "0.1", "--out", str(out)])
+    assert cli.main(["simulate", "--duration", "0.1", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert (
+        err == f"wair simulate: failed: RuntimeError: figure failed; --out {out} keeps its previous results\n"
+    )
     assert _leftovers(tmp_path) == []  # neither the temporary folder nor the created parent
 
 
-def test_failure_keeps_a_previous_folder(tmp_path, monkeypatch):
+def test_failure_keeps_a_previous_folder(tmp_path, monkeypatch, capsys):
     import wair.report.vlip_figures
 
     out = tmp_path / "sim"
     out.mkdir()
     (out / "keep.txt").write_text("previous run")
-    (out / cli.MARKER).write_text("")
+    (out / MARKER).write_text('{"written_by": "wair", "files": ["keep.txt"]}')
     monkeypatch.setattr(wair.report.vlip_figures, "write_figures", lambda *a, **k: 1 / 0)
-    with pytest.raises(ZeroDivisionError):
-        cli.main(["simulate", "--duration", "0.1", "--out", str(out)])
+    assert cli.main(["simulate", "--duration", "0.1", "--out", str(out)]) == 1
+    assert "ZeroDivisionError" in capsys.readouterr().err
     assert _leftovers(tmp_path) == ["sim"] and _leftovers(out) == ["keep.txt"]
 
 
@@ -259,7 +324,9 @@ def test_sweep_parallel(tmp_path, capsys):
     assert cli.main(args) == 0
     assert _leftovers(out) == ["sweep.csv", "sweep.json", "sweep.png"]
     lines = (out / "sweep.csv").read_text().splitlines()
-    assert len(lines) == 1 + 6 and lines[0].startswith("slope_deg,mu,thrust_max_along_N")
+    assert len(lines) == 1 + 6 and lines[0].startswith(
+        "slope_deg,mu,success,failure,failure_time_s,thrust_max_along_N"
+    )
     rows = [dict(zip(lines[0].split(","), line.split(","), strict=True)) for line in lines[1:]]
     assert sorted({float(r["slope_deg"]) for r in rows}) == [0.0, 45.0, 90.0]
     assert sorted({float(r["mu"]) for r in rows}) == [0.4, 0.6]
@@ -308,6 +375,11 @@ def test_progress_bar_on_a_terminal():
     bar = cli.Progress("run", stream=tty)
     for k in range(1, 11):
         bar(k, 10)
-    assert "100%" in tty.text and tty.text.endswith("\n") and "\r" in tty.text
+    assert "100%" in tty.text and "10/10" in tty.text and tty.text.endswith("\n") and "\r" in tty.text
     quiet = cli.Progress("run", stream=types.SimpleNamespace(isatty=lambda: False))
     quiet(1, 2)  # writes nothing (the namespace has no write)
+    tty.text = ""
+    half = cli.Progress("run", stream=tty)
+    half(3, 10)  # then the run fails: the error starts a line of its own
+    cli.Progress.close_all()
+    assert "3/10" in tty.text and tty.text.endswith("\n")

@@ -1,10 +1,11 @@
 """The HROM closed loop (``wair.sim.hrom``, ``wair.control.hrom``) is right.
 
-Pieces first, each against an independent computation: the leg inverse kinematics against the
-generated forward kinematics (eq. 3), the chart change of the plant against a plain-Euler
-plant, the plant's free flight against rigid-body mechanics (energy, momentum, parabola), the
-force distribution and the thrust allocation against their defining equations. Then the
-closed loop on the paper's scenario and beyond reach. Tolerances are stated in each test.
+Pieces first, each against an independent computation: the generated leg inverse kinematics
+against the generated forward kinematics (eq. 3) and a hand-written inverse, the chart change
+of the plant against a plain-Euler plant, the plant's free flight against rigid-body mechanics
+(energy, momentum, parabola), the force distribution and the thrust allocation against their
+defining equations. Then the closed loop on the paper's scenario, with 20 N thrusters, beyond
+reach and diverging, each with its verdict. Tolerances are stated in each test.
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ import numpy as np
 import pytest
 
 import wair
-from wair.control.hrom import ForceDistribution, ThrustAllocator, leg_ik, min_norm_allocation
+from wair.control.hrom import ForceDistribution, ThrustAllocator, min_norm_allocation
 from wair.geometry import cone_margin, euler_zyx, rotation_log, rotation_zyx, slope_rotation
-from wair.sim.hrom import HromPlant
+from wair.sim.plant import HromPlant
+from wair.sim.scenario import Scenario
 
 P = wair.HuskyParams()
 M, G = P.mass, P.gravity
@@ -55,8 +57,16 @@ def test_rotation_helpers_invert_each_other() -> None:
 # ----------------------------------------------------------------------------- legs
 
 
-def test_leg_ik_inverts_the_generated_foot_kinematics() -> None:
-    """IK of the generated eq. 3 feet gives back the legs (|angles| < 60 deg), to 1e-12."""
+def _leg_ik(d: np.ndarray) -> np.ndarray:
+    """[phi, gamma, l] with Ry(phi) Rx(gamma) [0, 0, -l] = d, by hand: the foot is
+    [-l cos(gamma) sin(phi), l sin(gamma), -l cos(gamma) cos(phi)] from the hip (body frame)."""
+    length = np.linalg.norm(d, axis=-1)
+    return np.stack([np.arctan2(-d[..., 0], -d[..., 2]), np.arcsin(d[..., 1] / length), length], axis=-1)
+
+
+def test_generated_leg_ik_inverts_the_generated_foot_kinematics() -> None:
+    """``leg_states_from_footholds`` of the generated eq. 3 feet gives back the legs (|angles| <
+    60 deg), to 1e-12, and agrees with the inverse written by hand."""
     rng = np.random.default_rng(1)
     hrom = wair.Hrom()
     n = 500
@@ -66,18 +76,18 @@ def test_leg_ik_inverts_the_generated_foot_kinematics() -> None:
         axis=-1,
     )
     feet = hrom.foot_positions(np.concatenate([q, legs.reshape(n, 12)], axis=1))
-    for k in range(n):
-        r = rotation_zyx(q[k, 3:])
-        d = (feet[k] - q[k, :3]) @ r - P.hip_offsets
-        np.testing.assert_allclose(leg_ik(d), legs[k], atol=1e-12)
-    plant = HromPlant(P, slope=0.0)
-    x = np.concatenate([q[0], np.zeros(6)])
-    np.testing.assert_allclose(plant.leg_states(x, feet[0]), legs[0], atol=1e-12)
+    back = hrom.leg_states_from_footholds(q, feet.reshape(n, 12)).reshape(n, 4, 3)
+    np.testing.assert_allclose(back, legs, atol=1e-12)
+    for k in range(0, n, 10):
+        d = (feet[k] - q[k, :3]) @ rotation_zyx(q[k, 3:]) - P.hip_offsets
+        np.testing.assert_allclose(_leg_ik(d), legs[k], atol=1e-12)
 
 
 @pytest.mark.parametrize("slope_deg", [0.0, 40.0, 90.0])
-def test_chart_leg_states_reach_the_footholds(slope_deg: float) -> None:
-    """The chart model's q_L put its generated feet on the footholds, to 1e-12 m."""
+def test_plant_leg_states_reach_the_footholds(slope_deg: float) -> None:
+    """The chart model's generated leg states put its feet on the footholds, to 1e-12 m, and the
+    plant's body leg states (the chart's phi plus the slope) are those the body's own geometry
+    gives (hand-written inverse of eq. 3 in the body frame), to 1e-12."""
     rng = np.random.default_rng(2)
     plant = HromPlant(P, slope=np.radians(slope_deg))
     s = slope_rotation(np.radians(slope_deg))
@@ -85,12 +95,26 @@ def test_chart_leg_states_reach_the_footholds(slope_deg: float) -> None:
         r_wb = s @ rotation_zyx(rng.uniform(-0.3, 0.3, 3))
         x = plant.state(s @ [0, 0, 0.4] + rng.uniform(-0.05, 0.05, 3), r_wb, np.zeros(3), np.zeros(3))
         feet = (s @ np.column_stack([P.hip_offsets[:, :2], np.zeros(4)]).T).T + rng.uniform(-0.1, 0.1, (4, 3))
-        q_d = np.concatenate([x[:6], plant.chart_leg_states(x, feet)])
+        q_d = np.concatenate([x[:6], plant.model.leg_states_from_footholds(x[:6], feet.ravel())])
         np.testing.assert_allclose(plant.model.foot_positions(q_d), feet, atol=1e-12)
         np.testing.assert_allclose(plant.body_rotation(x), r_wb, atol=1e-12)
+        d = (feet - x[:3]) @ r_wb - P.hip_offsets
+        np.testing.assert_allclose(plant.leg_states(x, feet), _leg_ik(d), atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- plant
+
+
+def _energy(plant: HromPlant, x: np.ndarray) -> float:
+    """Kinetic plus potential energy, J (eq. 5 with the 1/2 on the rotational term)."""
+    m = plant.model.mass_matrix(x[:6])
+    return float(0.5 * x[6:] @ m @ x[6:] + P.mass * P.gravity * x[2])
+
+
+def _momentum(plant: HromPlant, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(linear momentum, kg m/s; angular momentum about the COM, kg m^2/s), world frame."""
+    r_wb = plant.body_rotation(x)
+    return P.mass * x[6:9], r_wb @ P.inertia @ r_wb.T @ plant.angular_velocity(x)
 
 
 def _forces(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -102,8 +126,7 @@ def test_chart_plant_is_the_same_rigid_body(slope_deg: float) -> None:
     """Under the same thrust and foot forces, the chart plant and a plain-Euler plant (slope 0)
     move the body the same way: position and rotation agree to 1e-9 after 0.2 s."""
     rng = np.random.default_rng(3)
-    alpha = np.radians(slope_deg)
-    chart, plain = HromPlant(P, slope=alpha), HromPlant(P, slope=0.0)
+    chart, plain = HromPlant(P, slope=np.radians(slope_deg)), HromPlant(P, slope=0.0)
     r0 = rotation_zyx([0.2, -0.4, 0.3])  # away from pitch = -90 deg for the plain chart
     feet = np.array([[0.2, -0.1, -0.4], [-0.2, -0.1, -0.4], [0.2, 0.1, -0.4], [-0.2, 0.1, -0.4]])
     f_t, lam = _forces(rng)
@@ -115,19 +138,29 @@ def test_chart_plant_is_the_same_rigid_body(slope_deg: float) -> None:
     np.testing.assert_allclose(chart.angular_velocity(xs[0]), plain.angular_velocity(xs[1]), atol=1e-8)
 
 
-def test_integrate_equals_derivative() -> None:
-    """One RK4 step of ``integrate`` equals RK4 built on ``derivative`` (the plain path), to 1e-13."""
+def test_integrate_equals_the_composed_dynamics() -> None:
+    """One RK4 step of ``integrate`` (the fused ``foothold_dynamics``) equals RK4 built on the
+    composed path: leg states from the footholds, thrust's generalised force, forward dynamics."""
     rng = np.random.default_rng(4)
     plant = HromPlant(P, slope=np.radians(40))
     s = slope_rotation(np.radians(40))
     x = plant.state(s @ [0, 0, 0.4], s @ rotation_zyx([0.1, -0.05, 0.2]), [0.4, 0, 0.1], [0.3, -0.4, 0.2])
     feet = (s @ np.column_stack([P.hip_offsets[:, :2], np.zeros(4)]).T).T
     f_t, lam = _forces(rng)
+    model = plant.model
+
+    def derivative(x: np.ndarray) -> np.ndarray:
+        q, v = x[:6], x[6:]
+        q_l = model.leg_states_from_footholds(q, feet.ravel())
+        return np.concatenate(
+            [v, model.forward_dynamics(q, v, model.thrust_generalized_force(q, f_t), q_l, lam)]
+        )
+
     h = 1e-3
-    k1 = plant.derivative(x, f_t, lam, feet)
-    k2 = plant.derivative(x + h / 2 * k1, f_t, lam, feet)
-    k3 = plant.derivative(x + h / 2 * k2, f_t, lam, feet)
-    k4 = plant.derivative(x + h * k3, f_t, lam, feet)
+    k1 = derivative(x)
+    k2 = derivative(x + h / 2 * k1)
+    k3 = derivative(x + h / 2 * k2)
+    k4 = derivative(x + h * k3)
     expected = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     np.testing.assert_allclose(plant.integrate(x, f_t, lam, feet, (0, 3), h, 1), expected, rtol=0, atol=1e-13)
 
@@ -142,17 +175,17 @@ def test_free_body_falls_as_a_rigid_body(slope_deg: float) -> None:
     s = slope_rotation(np.radians(slope_deg))
     p0, v0, w0 = np.array([0.1, -0.2, 0.5]), np.array([0.4, 0.1, 2.0]), np.array([1.5, -2.0, 3.0])
     x = plant.state(p0, s @ rotation_zyx([0.1, 0.2, -0.1]), v0, w0)
-    e0, (lin0, ang0) = plant.energy(x), plant.momentum(x)
+    e0, (lin0, ang0) = _energy(plant, x), _momentum(plant, x)
     feet = np.zeros((4, 3))
     zero = np.zeros(12)
     for _ in range(100):
         x = plant.integrate(x, zero, zero, feet, (), 1e-3, 10)
     t = 1.0
     np.testing.assert_allclose(x[:3], p0 + v0 * t - 0.5 * G * t * t * np.array([0, 0, 1]), atol=1e-10)
-    lin, ang = plant.momentum(x)
+    lin, ang = _momentum(plant, x)
     np.testing.assert_allclose(lin, lin0 - M * G * t * np.array([0, 0, 1]), atol=1e-10)
     np.testing.assert_allclose(ang, ang0, atol=1e-9 * np.linalg.norm(ang0))
-    assert abs(plant.energy(x) - e0) <= 1e-8 * abs(e0)
+    assert abs(_energy(plant, x) - e0) <= 1e-8 * abs(e0)
 
 
 # ----------------------------------------------------------------------------- force distribution
@@ -266,19 +299,19 @@ def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
 def paper_run():
     """The paper's scenario (40 deg, mu 0.5, 10 s) on the HROM, with the VLIP run beside it."""
     from wair.sim.hrom import run_hrom
-    from wair.sim.vlip import Scenario
 
     return run_hrom(Scenario())
 
 
-def test_paper_scenario_keeps_every_limit_but_thrust(paper_run) -> None:
+def test_paper_scenario_keeps_every_limit(paper_run) -> None:
     """The default climb completes with no foot outside its exact cone (1e-6 N), the legs
     inside their length and joint limits, the attitude within its stated bound of the posture
     target (15 deg) and the COM within 5 cm of the reference along the slope and 3 cm of the
     VLIP's height and plane. With the default thrusters (30 N each) the thrust fits too; the
-    next test checks the transfer, and a saturating case is in bench_hrom and the sweep."""
-    h = paper_run.summary["hrom"]
-    assert h["completed"] and h["success"] and h["thrust_feasible"], h["failed_constraints"]
+    next test checks the transfer, and a saturating case is below."""
+    s = paper_run.summary
+    assert s["success"] and s["completed"] and s["failure"] is None, s["failure"]
+    assert all(c["violation_steps"] == 0 for c in s["checks"].values())
     log, p = paper_run.log, wair.HuskyParams()
     for leg in wair.LEGS:
         on = log[f"contact_{leg}"] > 0
@@ -294,7 +327,8 @@ def test_paper_scenario_keeps_every_limit_but_thrust(paper_run) -> None:
     assert np.abs(log["roll"]).max() <= 1e-3 and np.abs(log["yaw"]).max() <= 1e-3
     # The feet realise the MPC's force and COP exactly in every step.
     assert log["dist_residual"].max() <= 1e-6
-    assert h["feet"]["cone_violation_steps"] == 0 and h["legs"]["violation_steps"] == 0
+    for name, margin in s["checks"].items():
+        assert margin["margin"] is None or margin["margin"] >= -1e-9, name
 
 
 def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(paper_run) -> None:
@@ -302,9 +336,8 @@ def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(paper_run) -> N
     step is the VLIP's one-step prediction from the same state and force, to 1e-6 m: the
     forces transfer. (Not to rounding: the thrust is held over the step, while eq. 12's COP
     term, (x - x_cop) lambda_y / (m y0), moves with x; over 10 ms at 0.4 m/s that is ~1e-7 m.)
-    Where it saturates the thrust falls short, the binding constraint is "thrust", and no
-    thruster ever exceeds its limit."""
-    log, h = paper_run.log, paper_run.summary["hrom"]
+    No thruster ever exceeds its limit."""
+    log, s = paper_run.log, paper_run.summary
     ok = (log["thrust_saturated"][:-1] == 0) & (log["thrust_saturated"][1:] == 0)
     err = log["vlip_pred_error"][:-1]
     assert ok.sum() > 100
@@ -312,80 +345,134 @@ def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(paper_run) -> N
     f_max = wair.HuskyParams().thruster_max_thrust
     for leg in wair.LEGS:
         assert np.all(log[f"thrust_{leg}_norm"] <= f_max * (1 + 1e-9))
-    assert h["thrust_feasible"] == (h["thrust"]["saturated_steps"] == 0)
-    if not h["thrust_feasible"]:
-        assert h["binding"] == "thrust" and h["thrust"]["needed_max_N"] > f_max
-    assert h["com"]["vs_vlip_run_max_abs_m"] <= 0.05
+    assert s["checks"]["thrust"]["violation_steps"] == s["hrom"]["thrust"]["saturated_steps"] == 0
+    assert s["hrom"]["com"]["vs_vlip_run_max_abs_m"] <= 0.05
 
 
 def test_summary_extends_the_vlip_summary(paper_run) -> None:
     """The HROM summary has the VLIP run's fields (same keys) plus "hrom"; JSON-clean."""
     import json
 
+    from wair.sim.summary import HROM_CHECKS
     from wair.sim.vlip import simulate
 
     vlip = simulate(duration=0.2).summary
     s = paper_run.summary
     assert set(vlip) <= set(s) and s["plant"] == "hrom"
     json.dumps(s, allow_nan=False)
-    assert set(s["hrom"]["first_violation_s"]) == set(wair.sim.hrom.CONSTRAINTS)
+    assert tuple(s["checks"]) == HROM_CHECKS
+
+
+def test_fans_share_of_the_weight_depends_on_the_slope(paper_run) -> None:
+    """The normal force rests on lambda_min = 5 N: the fans carry m g less its vertical part,
+    5 cos(slope) N of 78.5 N: 0.933 on the flat, 0.948 at 40 deg, all but 1e-3 on the wall
+    (the VLIP run; the HROM's thrusters carry the same share to 1e-3)."""
+    from wair.sim.vlip import simulate
+
+    shares = [simulate(slope_deg=a).summary["thrust_N"]["weight_share_mean"] for a in (0.0, 40.0, 90.0)]
+    np.testing.assert_allclose(shares, [0.933, 0.948, 0.9995], atol=1e-3)
+    assert paper_run.summary["hrom"]["thrust"]["weight_share_mean"] == pytest.approx(shares[1], abs=1e-3)
+
+
+def test_with_20_N_thrusters_the_climb_fails_on_tracking() -> None:
+    """With 20 N per fan (thrust-to-weight 1.02) the thrust saturates in most steps and the
+    climb does not only saturate: the COM leaves its tracking bounds (along the slope beyond
+    5 cm, off the VLIP's height beyond 3 cm), while the attitude stays within its bound."""
+    from wair.sim.hrom import run_hrom
+
+    s = run_hrom(Scenario(params={"thruster_max_thrust": 20.0}), compare_vlip=False).summary
+    assert not s["success"] and s["completed"] and s["failure"]["constraint"] == "tracking"
+    assert s["hrom"]["thrust"]["saturated_fraction"] > 0.5
+    assert (
+        s["hrom"]["com"]["tracking_max_abs_m"] > 0.05 and s["hrom"]["com"]["normal_offset_max_abs_m"] > 0.03
+    )
+    assert s["checks"]["attitude"]["violation_steps"] == 0
 
 
 def test_a_slope_beyond_reach_is_reported_not_raised() -> None:
-    """A vertical wall with the thrusters limited to 12 N: the run stops or fails, the summary
-    says why (the binding constraint is thrust, and which limits were then violated)."""
+    """A vertical wall with the thrusters limited to 12 N: the run fails, saturated from the
+    start, and the summary says what failed first and that the body was then lost."""
     from wair.sim.hrom import run_hrom
-    from wair.sim.vlip import Scenario
 
     run = run_hrom(
         Scenario(slope_deg=90.0, duration=3.0, params={"thruster_max_thrust": 12.0}), compare_vlip=False
     )
-    h = run.summary["hrom"]
-    assert not h["success"] and not h["thrust_feasible"]
-    assert h["binding"] == "thrust" and h["binding_time_s"] == 0.0
-    assert h["failed_constraints"]
-    assert h["completed"] or h["stop_reason"]
+    s = run.summary
+    assert not s["success"] and s["checks"]["thrust"]["first_violation_s"] == 0.0
+    f = s["failure"]
+    assert f["constraint"] in ("hip_angle", "attitude", "tracking", "leg_length")
+    assert "thrust beyond its limit since 0.000 s" in f["reason"]
+    assert (
+        not s["completed"] and "stopped" in f["reason"] and s["checks"]["divergence"]["violation_steps"] == 1
+    )
+    assert f["time_s"] <= s["checks"]["divergence"]["first_violation_s"]
 
 
-def test_simulate_hrom_writes_the_outputs(tmp_path) -> None:
+def test_a_hrom_run_that_diverges_along_the_slope_ends() -> None:
+    """The hostile review's diverging case on the HROM: it stops with a verdict, soon."""
+    import time
+
+    from wair.sim.hrom import run_hrom
+
+    t0 = time.perf_counter()
+    s = run_hrom(Scenario(mu=0.05, dt=0.05, discretisation="zoh", duration=20.0), compare_vlip=False).summary
+    assert time.perf_counter() - t0 < 10.0
+    assert not s["success"] and not s["completed"] and s["checks"]["divergence"]["violation_steps"] == 1
+
+
+def test_hrom_settings_cannot_disagree_on_the_tracking_bound() -> None:
+    from wair.control.hrom import HromSettings
+    from wair.sim.hrom import closed_loop
+
+    with pytest.raises(ValueError, match="tracking_bound"):
+        closed_loop(Scenario(duration=0.05), HromSettings(tracking_bound=0.1))
+    assert closed_loop(Scenario(duration=0.05, tracking_bound=0.1), HromSettings(tracking_bound=0.1)).log
+
+
+def test_write_hrom_run_writes_the_outputs(tmp_path) -> None:
     """Log (VLIP columns then HROM columns), summary, the VLIP run's log, all figures."""
     import json
 
     from PIL import Image
 
+    from wair.report.files import read_log
+    from wair.report.outputs import HROM_FIGURES, write_hrom_run
     from wair.report.vlip_figures import FIGURES
-    from wair.sim.hrom import HROM_FIGURES, hrom_columns, simulate_hrom
-    from wair.sim.vlip import LOG_COLUMNS, Scenario, read_log
+    from wair.sim.hrom import run_hrom
+    from wair.sim.schema import LOG_COLUMNS, hrom_columns
 
-    calls = []
-    log, summary = simulate_hrom(Scenario(duration=0.6), tmp_path, lambda d, n: calls.append((d, n)))
+    calls, figs = [], []
+    run = run_hrom(Scenario(duration=0.6), progress=lambda d, n: calls.append((d, n)))
+    write_hrom_run(run, tmp_path, progress=lambda d, n: figs.append((d, n)))
     header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
     assert header == list(LOG_COLUMNS) + hrom_columns()
     back = read_log(tmp_path / "log.csv")
-    np.testing.assert_allclose(back["x"], log["x"], rtol=0, atol=0)
-    assert json.loads((tmp_path / "summary.json").read_text())["hrom"]["completed"]
+    np.testing.assert_allclose(back["x"], run.log["x"], rtol=0, atol=0)
+    assert json.loads((tmp_path / "summary.json").read_text())["completed"]
     assert (tmp_path / "vlip_log.csv").exists()
     for name in FIGURES + HROM_FIGURES:
         assert (tmp_path / name).stat().st_size > 1000, name
     with Image.open(tmp_path / "hrom_animation.gif") as gif:
         assert gif.n_frames == 6
-    assert calls and calls[-1] == (100, 100)
+    assert calls[-1] == (60, 60) and figs[-1] == (7, 7)
 
 
-def test_sweep_hrom_writes_the_feasibility_map(tmp_path) -> None:
-    """Two short runs in one process: one row each, the binding constraint named."""
+def test_hrom_sweep_writes_the_feasibility_map(tmp_path) -> None:
+    """Two short runs in this process (jobs=1): one row each, with its verdict."""
     import csv
 
-    from wair.sim.hrom import FEASIBILITY_COLUMNS, sweep_hrom
-    from wair.sim.vlip import Scenario
+    from wair.report.outputs import FEASIBILITY_COLUMNS, write_sweep
+    from wair.sim.sweep import run_sweep
 
-    sums = sweep_hrom(
+    sums = run_sweep(
         [Scenario(slope_deg=20.0, duration=0.5), Scenario(slope_deg=90.0, duration=0.5, mu=0.3)],
-        tmp_path,
+        "hrom",
         jobs=1,
     )
     assert [s["inputs"]["slope_deg"] for s in sums] == [20.0, 90.0]
+    write_sweep(sums, tmp_path)
     with (tmp_path / "hrom_feasibility.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == list(FEASIBILITY_COLUMNS) and len(rows) == 2
+    assert [r["success"] for r in rows] == [str(int(s["success"])) for s in sums]
     assert (tmp_path / "hrom_feasibility.png").stat().st_size > 1000

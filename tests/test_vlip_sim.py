@@ -1,18 +1,24 @@
-"""The closed-loop climb (wair.simulate): the log against the model, the rules, the summary."""
+"""The closed-loop climb (wair.simulate): the log against the model, the rules, the summary,
+the scenario's validation and the verdict of a run that fails."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 import wair
-from wair.sim.vlip import LOG_COLUMNS, Scenario, read_log, simulate
+from wair.report.files import read_log, write_log
+from wair.sim.scenario import Scenario, cop_rule, rk4_step
+from wair.sim.schema import LOG_COLUMNS
+from wair.sim.vlip import simulate
 
 M, G, Y0 = 8.0, 9.81, 0.40  # the defaults of data/husky.toml, written here independently
 
@@ -147,13 +153,15 @@ def test_summary_matches_log_and_is_json(run):
     assert s["friction_cone"]["max_ratio"] == pytest.approx(np.max(np.abs(log["lambda_x"]) / log["lambda_y"]))
     assert s["inputs"]["slope_deg"] == 40.0 and s["inputs"]["mu"] == 0.5
     for key in ("steps", "qp_failures", "solve_time_us", "iterations", "tracking", "friction_cone",
-                "min_normal_force_N", "thrust_N", "wall_time_s"):  # fmt: skip
+                "min_normal_force_N", "thrust_N", "wall_time_s", "success", "failure", "checks"):  # fmt: skip
         assert key in s
+    assert s["success"] is True and s["failure"] is None and s["completed"]
+    assert all(c["violation_steps"] == 0 for c in s["checks"].values())
     assert s["wall_time_s"] > 0 and s["realtime_factor"] > 0
 
 
 def test_log_csv_round_trip(run, tmp_path):
-    path = run.write_log(tmp_path / "log.csv")
+    path = write_log(tmp_path / "log.csv", run.log, LOG_COLUMNS)
     header = path.read_text().splitlines()[0].split(",")
     assert tuple(header) == LOG_COLUMNS
     back = read_log(path)
@@ -205,13 +213,137 @@ def test_progress_and_substeps():
      ("dt", -0.01, "dt"), ("duration", 0.005, "duration"), ("plant_dt", 0.02, "plant_dt"),
      ("discretisation", "rk4", "discretisation"), ("stride", 0.0, "stride"), ("dt", float("inf"), "dt"),
      ("mu", float("nan"), "mu"), ("params", {"massy": 1}, "params"), ("slope_deg", "40", "slope_deg"),
-     ("horizon", True, "horizon")],
+     ("horizon", True, "horizon"),
+     # physically meaningless inputs (they made a run hang or return noise)
+     ("stride", 1e-12, "stride"), ("stride", 1e3, "stride"), ("v_initial", 1e20, "v_initial"),
+     ("v_final", -11.0, "v_final"), ("xdot0", 1e20, "xdot0"), ("x0", 1e20, "x0"), ("mu", 1e308, "mu"),
+     ("mu", 10.5, "mu"), ("lambda_y_max", 1e308, "lambda_y_max"), ("q_position", 1e300, "q_position"),
+     ("r_lambda_y", 1e-300, "r_lambda_y"), ("params", {"vlip_height": 1e-6}, "vlip_height|plant_dt"),
+     ("params", {"mass": 1e-9}, "mass|plant_dt"), ("tracking_bound", 0.0, "tracking_bound"),
+     ("tracking_bound", 0.6, "tracking_bound"), ("divergence_bound", float("inf"), "divergence_bound"),
+     ("relinearise_dlambda", float("nan"), "relinearise_dlambda"), ("params", [1], "params")],
 )  # fmt: skip
 def test_scenario_validate(field, value, match):
+    """A Scenario is validated where it is made, and so is every run's."""
     with pytest.raises(ValueError, match=match):
-        Scenario(**{field: value}).validate()
+        Scenario(**{field: value})
     with pytest.raises(ValueError, match=match):
         simulate(**{field: value})
+
+
+def test_scenario_cannot_be_changed_after_validation():
+    s = Scenario(params={"mass": 9.0})
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.mu = -1.0  # type: ignore[misc]
+    with pytest.raises(ValueError, match="stride"):
+        s.replace(stride=0.0)
+    with pytest.raises(ValueError, match="unknown"):
+        s.replace(slope=1.0)
+    assert s.replace(mu=0.7).mu == 0.7 and s.replace(mu=0.7).params == {"mass": 9.0}
+    assert s.slope == pytest.approx(math.radians(40.0))
+    inertia = np.diag([0.05, 0.1, 0.12])
+    d = Scenario(mu=np.float32(0.5), horizon=np.int64(3), params={"inertia": inertia}).to_dict()
+    json.dumps(d, allow_nan=False)  # numbers and arrays as plain JSON
+    assert type(d["mu"]) is float and type(d["horizon"]) is int and d["params"]["inertia"][1][1] == 0.1
+    assert Scenario(slope_deg=90.0).slope == math.pi / 2
+
+
+def test_limits_that_stay_accepted():
+    """The bounds refuse only what is meaningless: the paper's variations all run."""
+    for kw in ({"mu": 10.0}, {"stride": 0.01}, {"v_final": -10.0}, {"relinearise_dlambda": math.inf},
+               {"lambda_min": 6.0, "lambda_y_max": 5.0}, {"params": {"vlip_height": 0.1}}):  # fmt: skip
+        assert simulate(duration=0.05, **kw).summary["steps"] == 5
+    with pytest.raises(ValueError, match="plant_dt: 0.1 s does not resolve"):
+        Scenario(dt=0.1, plant_dt=0.1)  # 0.1 s times sqrt(200 N / (8 kg 0.4 m)) = 0.79 > 0.5
+    assert Scenario(dt=0.05, plant_dt=0.05).substeps == 1  # 0.4: accepted
+
+
+@pytest.mark.parametrize(
+    ("x_com", "x_cop", "expected"),
+    [(0.0, 0.1, 0.1), (0.1, 0.0, 0.0), (0.1 + 1e-9, 0.0, 0.2), (0.35, 0.0, 0.4), (-0.35, 0.0, -0.4),
+     (1e6, 0.1, None), (-1e6, 0.1, None), (1e4 + 0.05, 0.1, None)],
+)  # fmt: skip
+def test_cop_rule(x_com, x_cop, expected):
+    """The COM ends within half a stride of the COP, at whole strides from the old COP, in constant
+    time however far the COM has gone (a diverged state made the old loop spin |x| / stride times)."""
+    stride = 0.2
+    t0 = time.perf_counter()
+    got = cop_rule(x_com, x_cop, stride)
+    assert time.perf_counter() - t0 < 1e-3
+    assert -0.1 * (1 + 1e-9) - 1e-12 <= x_com - got <= 0.1
+    n = (got - x_cop) / stride
+    assert abs(n - round(n)) < 1e-6 * max(1.0, abs(n))
+    if expected is not None:
+        assert got == pytest.approx(expected, abs=1e-12)
+
+
+def test_cop_rule_is_the_stepwise_rule():
+    """Where the COM moves by less than a stride per step (every run that has not diverged), the
+    rule gives exactly (bit for bit) what stepping one stride at a time gives."""
+    rng = np.random.default_rng(7)
+    x_cop = x = 0.1
+    for _ in range(20000):
+        x += rng.uniform(-0.05, 0.12)
+        want = x_cop
+        while x - want > 0.1:
+            want += 0.2
+        while want - x > 0.1 * (1 + 1e-9) + 1e-12:
+            want -= 0.2
+        x_cop = cop_rule(x, x_cop, 0.2)
+        assert x_cop == want
+
+
+def test_rk4_step_on_floats_and_arrays():
+    """One RK4: on floats (the VLIP) and arrays (the HROM) alike, fourth order on a pendulum."""
+    w2 = 4.0
+
+    def accel(q, v):
+        return -w2 * q
+
+    q, v = rk4_step(accel, 1.0, 0.0, 0.01, 100)
+    qa, va = rk4_step(accel, np.array([1.0, 2.0]), np.array([0.0, 0.0]), 0.01, 100)
+    assert (qa[0], va[0]) == (q, v) and qa[1] == pytest.approx(2 * q, rel=1e-15)
+    errors = []
+    for h in (0.02, 0.01):
+        q, v = rk4_step(accel, 1.0, 0.0, h, round(1.0 / h))
+        errors.append(abs(q - math.cos(2.0)))
+    assert 14 < errors[0] / errors[1] < 18  # 2^4
+
+
+def test_a_diverged_run_is_a_failure_and_ends():
+    """The hostile review's case: the state diverges (x = -276 m by 6 s before) while every QP is
+    "solved". Now the run fails on tracking, stops where the state has left the bounded region
+    about the reference, and a longer run ends just as soon (it never ended before)."""
+    kw = {"mu": 0.05, "dt": 0.05, "discretisation": "zoh"}
+    t0 = time.perf_counter()
+    short, long = simulate(duration=6.0, **kw), simulate(duration=20.0, **kw)
+    assert time.perf_counter() - t0 < 5.0
+    for r in (short, long):
+        s, log = r.summary, r.log
+        assert s["success"] is False and not s["completed"] and s["qp_failures"] == 0
+        assert s["failure"]["constraint"] == "tracking" and "stopped" in s["failure"]["reason"]
+        first = np.flatnonzero(np.abs(log["x"] - log["x_ref"]) > 0.05)[0]
+        assert s["failure"]["time_s"] == pytest.approx(log["t"][first])
+        assert s["checks"]["divergence"]["violation_steps"] == 1
+        assert abs(log["x"][-1] - log["x_ref"][-1]) > r.scenario.divergence_bound  # the last row shows it
+        assert np.all(np.abs(log["x"][:-1] - log["x_ref"][:-1]) <= r.scenario.divergence_bound)
+        json.dumps(s, allow_nan=False)
+    np.testing.assert_array_equal(short.log["x"], long.log["x"])
+
+
+def test_a_failing_qp_fails_the_run():
+    """Every QP infeasible (lambda_min above lambda_y_max): the forces fall back, the run fails on
+    "mpc" at the first step."""
+    s = simulate(duration=0.2, lambda_min=6.0, lambda_y_max=5.0).summary
+    assert not s["success"] and s["failure"]["constraint"] == "mpc" and s["failure"]["time_s"] == 0.0
+    assert s["checks"]["mpc"]["violation_steps"] == 20 and "infeasible" in s["failure"]["reason"]
+
+
+def test_tracking_bound_is_the_scenarios():
+    """The default climb tracks to 1 cm: a 5 mm bound fails it on tracking after the step."""
+    s = simulate(tracking_bound=0.005).summary
+    assert not s["success"] and s["failure"]["constraint"] == "tracking"
+    assert s["failure"]["time_s"] >= 5.0 and s["completed"]
 
 
 def test_unknown_override():

@@ -18,9 +18,11 @@ into DIR (default ``out/sweep``).
 
 Bad input (a slope outside [0, 90], mu <= 0, horizon < 1, dt <= 0, a duration shorter than dt,
 an output folder that cannot be written, ...) prints one line on stderr and exits with status
-2 before anything is written. Outputs are written into a temporary sibling folder and renamed
-into place at the end, so an interrupted or failed run leaves nothing half-written (a previous
-DIR is replaced only then). A progress bar is drawn on stderr when it is a terminal.
+2 before anything is written. DIR is locked against a second run and replaced atomically at
+the end (``wair.report.folder``): a failed, interrupted or killed run leaves the previous results
+complete, and files in DIR that wair did not write stay. Results reach disk whatever becomes of
+stdout (closed pipe, full disk). Exit status: 0 success, 1 a failed run, 2 bad input, 128 + N on
+signal N (130 Ctrl-C, 143 SIGTERM). A progress bar (tqdm) is drawn on stderr when it is a terminal.
 
 ``--plant hrom`` hands the same scenario to ``wair.hrom_sim.simulate_hrom(scenario, out_dir,
 progress)`` (``out_dir``: the temporary folder to write into; ``progress(done, total)`` or
@@ -32,17 +34,21 @@ or None (it wrote its outputs itself).
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import shutil
+import signal
 import sys
-import tempfile
+import threading
 import time
+import weakref
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import TextIO
+
+from .report.folder import OutputDir, OutputFolderError
 
 EXIT_USAGE = 2
-#: File that marks an output folder as wair's: only such a folder (or an empty one) is replaced.
-MARKER = ".wair-output"
+EXIT_FAILED = 1
 PLANTS = ("vlip", "hrom")
 
 
@@ -60,111 +66,58 @@ class _Parser(argparse.ArgumentParser):
 
 
 class Progress:
-    """A one-line progress bar on ``stream`` (stderr) when it is a terminal; silent otherwise."""
+    """A tqdm progress bar on ``stream`` (stderr) when it is a terminal; silent otherwise.
 
-    def __init__(self, label: str, stream=None, width: int = 30) -> None:
+    ``bar(done, total)`` sets the bar to ``done`` of ``total`` (the callback every run takes)."""
+
+    _open: weakref.WeakSet[Progress] = weakref.WeakSet()
+
+    def __init__(self, label: str, stream: TextIO | None = None) -> None:
         self.stream = sys.stderr if stream is None else stream
-        self.label, self.width = label, width
+        self.label = label
         self.active = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._last = -1
+        self._bar = None
 
     def __call__(self, done: int, total: int) -> None:
         if not self.active or total <= 0:
             return
-        pct = int(100 * done / total)
-        if pct == self._last:
-            return
-        self._last = pct
-        fill = int(self.width * done / total)
-        self.stream.write(f"\r{self.label} [{'#' * fill}{'.' * (self.width - fill)}] {pct:3d}%")
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=self.label, file=self.stream, leave=True)
+            Progress._open.add(self)
+        if self._bar.total != total:
+            self._bar.total = total
+        self._bar.update(min(done, total) - self._bar.n)
         if done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
+            self.close()
 
+    def close(self) -> None:
+        """End the bar's line (a message that follows starts on a line of its own)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+            Progress._open.discard(self)
 
-class OutputDir:
-    """Write into a temporary sibling of ``path``; :meth:`commit` renames it into place.
-
-    The constructor validates (raising UsageError) without creating anything. Used as a context
-    manager, an exception inside removes the temporary folder and any parent folder it created.
-    """
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path).expanduser().absolute()
-        if self.path.exists() and not self.path.is_dir():
-            raise UsageError(f"--out {path}: exists and is not a folder")
-        if self.path.is_dir() and any(self.path.iterdir()) and not (self.path / MARKER).exists():
-            raise UsageError(
-                f"--out {path}: exists, is not empty and was not written by wair (no {MARKER}); "
-                "choose a new or empty folder"
-            )
-        ancestor = self.path.parent
-        while not ancestor.exists():
-            ancestor = ancestor.parent
-        if not ancestor.is_dir():
-            raise UsageError(f"--out {path}: {ancestor} is not a folder")
-        if not os.access(ancestor, os.W_OK | os.X_OK):
-            raise UsageError(f"--out {path}: cannot write in {ancestor}")
-        self._ancestor = ancestor
-        self._created: list[Path] = []
-        self.tmp: Path | None = None
-
-    def __enter__(self) -> Path:
-        missing = []
-        p = self.path.parent
-        while p != self._ancestor:
-            missing.append(p)
-            p = p.parent
-        try:
-            for p in reversed(missing):
-                p.mkdir()
-                self._created.append(p)
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.tmp-", dir=self.path.parent))
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(self.tmp, 0o777 & ~umask)  # mkdtemp's 0700 would outlive the rename
-            (self.tmp / MARKER).write_text("written by wair; a later run with this --out replaces it\n")
-        except OSError as err:
-            self._cleanup()
-            raise UsageError(f"--out {self.path}: cannot write there ({err.strerror or err})") from None
-        return self.tmp
-
-    def commit(self) -> None:
-        """Move the finished folder into place, replacing one an earlier run wrote."""
-        old = None
-        if self.path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.old-", dir=self.path.parent))
-            os.rename(self.path, old / "previous")
-        os.rename(self.tmp, self.path)
-        self.tmp = None
-        self._created = []
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-
-    def _cleanup(self) -> None:
-        if self.tmp is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
-            self.tmp = None
-        for p in reversed(self._created):
-            try:
-                p.rmdir()
-            except OSError:
-                pass
-        self._created = []
-
-    def __exit__(self, kind, value, tb) -> None:
-        if kind is not None:
-            self._cleanup()
+    @classmethod
+    def close_all(cls) -> None:
+        for bar in list(cls._open):
+            bar.close()
 
 
 # ---------------------------------------------------------------------------------- parsing
+#: The largest count the command line takes (--horizon steps, --jobs processes): no machine runs more.
+MAX_COUNT = 1_000_000
+
+
 def _positive_int(text: str) -> int:
+    """argparse type of a count: an integer in [1, MAX_COUNT]."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
+    if not 1 <= value <= MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"expected an integer in [1, {MAX_COUNT}], got {text[:40]}")
     return value
 
 
@@ -181,24 +134,30 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:
         default=defaults.qp_form,
         help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
     )
-    p.add_argument("--plant", choices=PLANTS, default="vlip", help="plant model (hrom: wair.hrom_sim)")
+    p.add_argument("--plant", choices=PLANTS, default="vlip", help="plant model (hrom: wair.sim.hrom)")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .sim.vlip import Scenario
+    from .sim.scenario import MU_MAX, Scenario
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
     sub = parser.add_subparsers(dest="command", metavar="{simulate,sweep}")
     ps = sub.add_parser("simulate", help="run one climb, write its log, summary and figures")
     ps.add_argument("--slope", type=float, default=d.slope_deg, help="slope angle, degrees in [0, 90]")
-    ps.add_argument("--mu", type=float, default=d.mu, help="friction coefficient, > 0")
+    ps.add_argument("--mu", type=float, default=d.mu, help=f"friction coefficient in (0, {MU_MAX:g}]")
     _add_scenario_args(ps, d)
     ps.add_argument("--no-figures", action="store_true", help="write the log and summary only")
     ps.add_argument("--out", default="out/sim", help="output folder (default out/sim)")
     pw = sub.add_parser("sweep", help="run the climb across slopes, write a table and a plot")
     pw.add_argument("--slopes", default="0:90:10", help="START:STOP:STEP (stop included) or a,b,c; degrees")
-    pw.add_argument("--mu", type=float, nargs="+", default=[d.mu], help="one or more friction coefficients")
+    pw.add_argument(
+        "--mu",
+        type=float,
+        nargs="+",
+        default=[d.mu],
+        help=f"one or more friction coefficients in (0, {MU_MAX:g}]",
+    )
     _add_scenario_args(pw, d)
     pw.add_argument(
         "--jobs", type=_positive_int, default=None, help="parallel processes (default: all cores)"
@@ -207,20 +166,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _hrom(function: str):
-    from .sim import hrom as hrom_sim
-
-    return getattr(hrom_sim, function)
+def _hrom(run) -> str:
+    """The HROM's own figures of a run's summary, for the report line."""
+    h = run.summary["hrom"]
+    return (
+        f"attitude error max {h['attitude']['max_error_deg']:.1f} deg, thrust needed max "
+        f"{h['thrust']['needed_max_N']:.1f} N of {h['thrust']['limit_per_thruster_N']:g} N, "
+        f"fans' weight share {h['thrust']['weight_share_mean']:.3f}"
+    )
 
 
 def _scenario(args, slope: float, mu: float):
-    from .sim.vlip import Scenario
+    from .sim.scenario import Scenario
 
     try:
         return Scenario(
             slope_deg=slope, mu=mu, horizon=args.horizon, dt=args.dt, duration=args.duration,
             discretisation=args.discretisation, qp_form=args.qp_form,
-        ).validate()  # fmt: skip
+        )  # fmt: skip
     except ValueError as err:
         raise UsageError(_option_names(str(err))) from None
 
@@ -236,54 +199,57 @@ def _option_names(message: str) -> str:
     return message
 
 
-def _report(out: Path, t_wall: float) -> None:
+def _report(out: Path, t_wall: float, summary: dict | None = None, prog: str = "wair") -> int:
+    """Print what was written; with a run's ``summary``, its verdict (a failure also on one line
+    of stderr). Returns the exit status: EXIT_FAILED for a failed run, else 0."""
     print(f"wrote {out}{os.sep} in {t_wall:.1f} s:")
     for f in sorted(out.iterdir()):
-        print(f"  {f}")
+        if not f.name.startswith("."):
+            print(f"  {f}")
+    if summary is None or summary["success"]:
+        return 0
+    f = summary["failure"]
+    print(f"{prog}: the run failed: {f['constraint']} at {f['time_s']:.3f} s: {f['reason']}", file=sys.stderr)
+    return EXIT_FAILED
 
 
 # ---------------------------------------------------------------------------------- commands
 def cmd_simulate(args) -> int:
+    from .report import outputs
+
     scenario = _scenario(args, args.slope, args.mu)
-    simulate_hrom = _hrom("simulate_hrom") if args.plant == "hrom" else None
     out = OutputDir(args.out)
     t0 = time.perf_counter()
     with out as tmp:
-        if simulate_hrom is not None:
-            _, s = simulate_hrom(scenario, tmp, Progress("hrom simulate"), figures=not args.no_figures)
-            h = s["hrom"]
-            print(
-                f"HROM: {s['steps']} MPC steps in {s['wall_time_s']:.2f} s "
-                f"({s['realtime_factor']:.0f}x real time), {s['qp_failures']} QP failures; "
-                f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.1f} mm; "
-                f"{'succeeded' if h['success'] else 'failed'}, binding constraint: {h['binding'] or 'none'}, "
-                f"limiting: {h['limiting']}"
-            )
+        if args.plant == "hrom":
+            from .sim.hrom import run_hrom
+
+            run = run_hrom(scenario, progress=Progress("hrom simulate"))
+            t_fig = time.perf_counter()
+            outputs.write_hrom_run(run, tmp, not args.no_figures, Progress("figures "))
         else:
             from .sim.vlip import simulate
 
             run = simulate(scenario, progress=Progress("simulate"))
-            run.write_log(tmp / "log.csv")
-            run.write_summary(tmp / "summary.json")
             t_fig = time.perf_counter()
-            if not args.no_figures:
-                from .report.vlip_figures import write_figures
-
-                write_figures(run, tmp, progress=Progress("figures "))
-            s, st = run.summary, run.summary["solve_time_us"]
-            print(
-                f"{s['steps']} MPC steps in {s['wall_time_s']:.3f} s "
-                f"({s['realtime_factor']:.0f}x real time), "
-                f"step median {st['median']:.1f} us, p99 {st['p99']:.1f} us, {s['qp_failures']} QP failures; "
-                f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.2f} mm"
-                + ("" if args.no_figures else f"; figures {time.perf_counter() - t_fig:.1f} s")
-            )
+            outputs.write_run(run, tmp, not args.no_figures, Progress("figures "))
+        s, st = run.summary, run.summary["solve_time_us"]
+        verdict = "succeeded" if s["success"] else f"FAILED ({s['failure']['constraint']})"
+        print(
+            f"{args.plant.upper()}: {s['steps']} MPC steps in {s['wall_time_s']:.3f} s "
+            f"({s['realtime_factor']:.0f}x real time), "
+            f"step median {st['median']:.1f} us, p99 {st['p99']:.1f} us, {s['qp_failures']} QP failures; "
+            f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.2f} mm; "
+            + (_hrom(run) + "; " if args.plant == "hrom" else "")
+            + verdict
+            + ("" if args.no_figures else f"; figures {time.perf_counter() - t_fig:.1f} s")
+        )
         out.commit()
-    _report(out.path, time.perf_counter() - t0)
-    return 0
+    return _report(out.path, time.perf_counter() - t0, run.summary, f"wair {args.command}")
 
 
 def cmd_sweep(args) -> int:
+    from .report import outputs
     from .sim import sweep
 
     try:
@@ -291,37 +257,108 @@ def cmd_sweep(args) -> int:
     except ValueError as err:
         raise UsageError(str(err)) from None
     scenarios = [_scenario(args, s, mu) for mu in args.mu for s in slopes]
-    sweep_hrom = _hrom("sweep_hrom") if args.plant == "hrom" else None
     out = OutputDir(args.out)
     t0 = time.perf_counter()
     with out as tmp:
-        bar = Progress(f"sweep {len(scenarios)} runs")
-        if sweep_hrom is not None:
-            summaries = sweep_hrom(scenarios, tmp, bar)
-        else:
-            summaries = sweep.run_vlip(scenarios, args.jobs, bar)
-        if summaries is not None:
-            rows = [sweep.row(s) for s in summaries]
-            sweep.write_table(rows, tmp / "sweep.csv")
-            (tmp / "sweep.json").write_text(
-                json.dumps(summaries, indent=1, allow_nan=False) + "\n", encoding="utf-8"
-            )
-            from .report.vlip_figures import sweep_figure
-
-            plant = "VLIP" if args.plant == "vlip" else "HROM"
-            sweep_figure(
-                rows, tmp / "sweep.png", title=f"{plant} climb across slopes, {args.duration:g} s each"
-            )
-            print(sweep.format_table(rows))
+        summaries = sweep.run_sweep(
+            scenarios, args.plant, args.jobs, Progress(f"sweep {len(scenarios)} runs")
+        )
+        title = f"{args.plant.upper()} climb across slopes, {args.duration:g} s each"
+        outputs.write_sweep(summaries, tmp, title)
+        print(outputs.format_table([outputs.table_row(s) for s in summaries]))
+        failed = sum(not s["success"] for s in summaries)
+        print(
+            f"{len(summaries) - failed} of {len(summaries)} runs succeeded"
+            + (f", {failed} failed" if failed else "")
+        )
         out.commit()
-    _report(out.path, time.perf_counter() - t0)
-    return 0
+    return _report(out.path, time.perf_counter() - t0)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+class _Interrupted(BaseException):
+    """SIGINT, SIGTERM or SIGHUP, raised in the main thread so the output folder is cleaned up."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextmanager
+def _signals_raise() -> Iterator[None]:
+    """While the command runs, SIGINT, SIGTERM and SIGHUP raise _Interrupted (unless ignored)."""
+    if threading.current_thread() is not threading.main_thread():  # only it may set handlers
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise _Interrupted(signum)
+
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        if signal.getsignal(sig) not in (signal.SIG_IGN, None):
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+@contextmanager
+def _matplotlib_agg() -> Iterator[None]:
+    """The figures draw on Agg canvases: pin matplotlib's backend to Agg for the command and its
+    worker processes, so that whatever MPLBACKEND says (even no valid backend) cannot break it."""
+    previous = os.environ.get("MPLBACKEND")
+    os.environ["MPLBACKEND"] = "agg"
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop("MPLBACKEND", None)
+        else:
+            os.environ["MPLBACKEND"] = previous
+
+
+class _SafeStream:
+    """A text stream whose failing writes (a closed pipe, a full disk) are dropped and remembered:
+    printing can never abort a run whose results are still to be committed."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+        self.error: Exception | None = None
+
+    def write(self, text: str) -> int:
+        if self.error is None:
+            try:
+                return self._stream.write(text)
+            except (OSError, ValueError) as err:  # ValueError: the stream was closed
+                self.error = err
+        return len(text)
+
+    def flush(self) -> None:
+        if self.error is None:
+            try:
+                self._stream.flush()
+            except (OSError, ValueError) as err:
+                self.error = err
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self._stream, name)
+
+
+def _one_line(err: BaseException) -> str:
+    """The exception and its notes (where the output folder stands) on one line."""
+    if isinstance(err, OSError) and err.strerror:
+        text = err.strerror + (f": {err.filename}" if err.filename else "")
+    else:
+        text = f"{type(err).__name__}: {err}"
+    return "; ".join([text, *getattr(err, "__notes__", ())]).replace("\n", " ")
+
+
+def _run(argv: list[str] | None) -> int:
     prog = "wair"
     try:
+        parser = build_parser()
         args, extra = parser.parse_known_args(argv)
         if args.command is None:
             parser.print_help(sys.stderr)
@@ -330,15 +367,52 @@ def main(argv: list[str] | None = None) -> int:
         if extra:
             raise UsageError(f"unrecognized arguments: {' '.join(extra)}")
         return cmd_simulate(args) if args.command == "simulate" else cmd_sweep(args)
-    except UsageError as err:
-        print(f"{err.prog or prog}: error: {err}", file=sys.stderr)
+    except (UsageError, OutputFolderError) as err:
+        _error(f"{getattr(err, 'prog', None) or prog}: error: {err}")
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted, nothing written", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # stdout closed early (e.g. piped into head): the outputs are written
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+    except (_Interrupted, KeyboardInterrupt) as err:
+        signum = getattr(err, "signum", signal.SIGINT)
+        notes = "".join(f"; {n}" for n in getattr(err, "__notes__", ()))
+        _error(f"{prog}: interrupted by {signal.Signals(signum).name}{notes}")
+        return 128 + signum
+    except Exception as err:  # a run that failed (a full disk, a defect): one line, no traceback
+        _error(f"{prog}: failed: {_one_line(err)}")
+        return EXIT_FAILED
+
+
+def _error(line: str) -> None:
+    Progress.close_all()  # the message starts a line of its own, not the end of a bar's
+    print(line, file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The ``wair`` command. Returns the exit status: 0 success, 1 a failed run, 2 bad input,
+    128 + N on signal N. Whatever becomes of stdout, the results reach disk: a report that cannot
+    be printed (closed pipe: silently; full disk: with one line on stderr) changes nothing else."""
+    streams = sys.stdout, sys.stderr
+    out, err = (None if s is None else _SafeStream(s) for s in streams)
+    sys.stdout, sys.stderr = out, err
+    try:
+        with _signals_raise(), _matplotlib_agg():
+            status = _run(argv)
+    except _Interrupted as sig:  # arrived after the command's own handling: it is done
+        status = 128 + sig.signum
+    finally:
+        Progress.close_all()
+        for s in (out, err):
+            if s is not None:
+                s.flush()
+        sys.stdout, sys.stderr = streams
+    if out is not None and out.error is not None:
+        if err is not None and not isinstance(out.error, BrokenPipeError):
+            print(f"wair: could not write to stdout: {_one_line(out.error)}", file=err, flush=True)
+        try:  # the interpreter's last flush of stdout would fail again: send it nowhere
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, streams[0].fileno())
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError):
+            pass
+    return status
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
-"""Figures and the animation of an HROM run (``wair.hrom_sim``) and of the HROM sweep.
+"""Figures and the animation of an HROM run (``wair.sim.hrom``) and of the HROM sweep.
 
-Every function takes the run's log (column -> array, the columns of ``wair.hrom_sim``),
+Every function takes the run's log (column -> array, the columns of ``wair.sim.schema``),
 writes one file and returns its path. Figures are PNG (matplotlib, Agg); the animation is a
 GIF drawn with Pillow directly (a few ms a frame, no matplotlib in the loop). Angles are shown
 in degrees, everything else in SI units.
@@ -14,33 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from ..params import LEGS, HuskyParams
+from .figures import save, shade, stacked
 
 LEG_COLORS = {"FR": "tab:red", "HR": "tab:orange", "FL": "tab:blue", "HL": "tab:cyan"}
-
-
-def _subplots(rows: int, width: float = 8.0, height: float = 8.0):
-    """A figure on its own Agg canvas (pyplot's global state is not touched) and its axes."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig, fig.subplots(rows, 1, sharex=True)
-
-
-def _finish(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
-    return path
-
-
-def _shade(ax, t: np.ndarray, mask: np.ndarray, color: str = "tab:red", label: str | None = None) -> None:
-    """Shade the time spans where ``mask`` holds."""
-    if not np.any(mask):
-        return
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.01
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
-    for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-        ax.axvspan(t[a], t[b - 1] + dt, color=color, alpha=0.15, lw=0, label=label if k == 0 else None)
 
 
 # ----------------------------------------------------------------------------- run figures
@@ -51,7 +27,7 @@ def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "", y0: 
     run of the same scenario and the reference), and the HROM's COM errors: against the VLIP
     run, against the VLIP's one-step prediction, off the VLIP's height ``y0`` (m) and plane."""
     t = log["t"]
-    fig, ax = _subplots(3)
+    fig, ax = stacked(3)
     ax[0].plot(t, log["x_ref"], "k--", lw=1, label="reference")
     if vlip_log is not None:
         ax[0].plot(vlip_log["t"], vlip_log["x"], color="tab:green", lw=2.5, alpha=0.6, label="VLIP run")
@@ -75,18 +51,18 @@ def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "", y0: 
         t, 1e3 * (log["com_s_z"] - log["com_s_z"][0]), color="tab:brown", lw=1, label="normal height - y0"
     )
     ax[2].plot(t, 1e3 * log["com_s_y"], color="0.5", lw=1, label="lateral")
-    _shade(ax[2], t, log["thrust_saturated"] > 0, label="thrust saturated")
+    shade(ax[2], t, log["thrust_saturated"] > 0, label="thrust saturated")
     ax[2].set_ylabel("COM error (mm)")
     ax[2].set_xlabel("t (s)")
     ax[2].legend(loc="upper left", fontsize=8)
     ax[0].set_title(title or "COM: VLIP prediction vs HROM")
-    return _finish(fig, path)
+    return save(fig, path)
 
 
 def plot_attitude(log: dict, bound: float, path: Path, title: str = "") -> Path:
     """Body attitude (paper's Euler angles), its error to the posture target, angular rates."""
     t = log["t"]
-    fig, ax = _subplots(3)
+    fig, ax = stacked(3)
     for name, color in (("roll", "tab:red"), ("pitch", "tab:green"), ("yaw", "tab:blue")):
         ax[0].plot(t, np.degrees(log[name]), color=color, label=name)
     slope_pitch = np.degrees(log["pitch"][0] - log["posture_pitch"][0] - log["att_y"][0])
@@ -107,13 +83,13 @@ def plot_attitude(log: dict, bound: float, path: Path, title: str = "") -> Path:
     ax[2].set_xlabel("t (s)")
     ax[2].legend(loc="best", fontsize=8, ncol=3)
     ax[0].set_title(title or "Body attitude")
-    return _finish(fig, path)
+    return save(fig, path)
 
 
 def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
     """Per-foot forces (slope frame) and exact friction-cone margins."""
     t = log["t"]
-    fig, ax = _subplots(3)
+    fig, ax = stacked(3)
     for leg in LEGS:
         c = LEG_COLORS[leg]
         on = log[f"contact_{leg}"] > 0
@@ -136,13 +112,13 @@ def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
     ax[0].set_title(
         (title + ": " if title else "") + "foot forces and friction cones (a pair's feet share equally)"
     )
-    return _finish(fig, path)
+    return save(fig, path)
 
 
 def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Path:
     """Leg lengths and hip angles against their limits."""
     t = log["t"]
-    fig, ax = _subplots(3)
+    fig, ax = stacked(3)
     for leg in LEGS:
         c = LEG_COLORS[leg]
         stance = log[f"contact_{leg}"] > 0
@@ -164,18 +140,18 @@ def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Pa
     ax[2].set_xlabel("t (s)")
     ax[0].legend(loc="best", fontsize=7, ncol=4)
     ax[0].set_title(title or "Leg states against limits (dotted)")
-    return _finish(fig, path)
+    return save(fig, path)
 
 
 def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
     """Each thruster's force against the limit, what the task needs, the thrusters' wrench."""
     t = log["t"]
-    fig, ax = _subplots(3)
+    fig, ax = stacked(3)
     for leg in LEGS:
         ax[0].plot(t, log[f"thrust_{leg}_norm"], color=LEG_COLORS[leg], label=f"thruster {leg}")
     ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed (min-norm)")
     ax[0].axhline(f_max, color="tab:red", ls=":", label="limit")
-    _shade(ax[0], t, log["thrust_saturated"] > 0, label="saturated")
+    shade(ax[0], t, log["thrust_saturated"] > 0, label="saturated")
     ax[0].set_ylabel("|thruster force| (N)")
     ax[0].legend(loc="best", fontsize=7, ncol=3)
     ax[1].plot(t, log["F_x"], color="tab:green", lw=2.5, alpha=0.5, label="F_x VLIP (eq. 10)")
@@ -195,7 +171,7 @@ def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
     ax[2].set_xlabel("t (s)")
     ax[2].legend(loc="best", fontsize=7, ncol=3)
     ax[0].set_title(title or "Thrusters")
-    return _finish(fig, path)
+    return save(fig, path)
 
 
 # ----------------------------------------------------------------------------- animation
@@ -298,24 +274,11 @@ def animate(
 
 
 def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    """Convex hull (monotone chain) of 2D points."""
-    pts = sorted(set(points))
-    if len(pts) <= 2:
-        return pts
+    """The convex hull of 2D points, in order (the outline of a projected box)."""
+    from scipy.spatial import ConvexHull
 
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return lower[:-1] + upper[:-1]
+    pts = np.asarray(points, dtype=float)
+    return [tuple(pts[i]) for i in ConvexHull(pts).vertices]
 
 
 # ----------------------------------------------------------------------------- sweep
@@ -327,7 +290,7 @@ def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
 
     Outcome: green, the climb succeeds within every limit; yellow, it succeeds (tracking,
     cones, legs and attitude within their bounds) with the thrust saturated at times; red, it
-    fails (the label names the constraint that bound first and, after "/", those violated).
+    fails (the label names the check that failed first and when).
     Thrust: the median over the run of the largest thruster force the task needs (the
     minimum-norm allocation), over the limit; the run's maximum in brackets.
     """
@@ -342,19 +305,21 @@ def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
         i, j = mus.index(r["mu"]), slopes.index(r["slope_deg"])
         need[i, j] = r["thrust_needed_median_N"] / f_max
         need_max[i, j] = r["thrust_needed_max_N"] / f_max
-        if r["success"] and r["thrust_feasible"]:
-            outcome[i, j], labels[i, j] = 2, "ok"
-        elif r["success"]:
-            outcome[i, j], labels[i, j] = 1, "ok\n(thrust sat.)"
+        saturated = r["thrust_saturated_fraction"] > 0
+        if r["success"]:
+            outcome[i, j] = 1 if saturated else 2
+            labels[i, j] = "ok\n(thrust sat.)" if saturated else "ok"
         else:
-            failed = (r["failed_constraints"] or "").replace(" ", "\n")
-            outcome[i, j], labels[i, j] = 0, f"{r['binding'] or '?'}\n/ {failed}"
-    fig, ax = _subplots(2, max(6.0, 1.0 * len(slopes) + 2), 7.5)
+            outcome[i, j] = 0
+            labels[i, j] = f"{r['failure']}\nat {r['failure_time_s']:.2f} s" + (
+                "\n(thrust sat.)" if saturated else ""
+            )
+    fig, ax = stacked(2, max(6.0, 1.0 * len(slopes) + 2), 7.5)
     cmap = ListedColormap(["#e8a0a0", "#f2dc8a", "#9fd49f"])
     ax[0].imshow(outcome, origin="lower", cmap=cmap, vmin=-0.5, vmax=2.5, aspect="auto")
     for (i, j), text in labels.items():
         ax[0].text(j, i, text.replace("_", " "), ha="center", va="center", fontsize=6)
-    ax[0].set_title("Outcome (green ok, yellow ok with thrust saturated, red failed: binding / violated)")
+    ax[0].set_title("Outcome (green ok, yellow ok with thrust saturated, red failed: what failed first)")
     im = ax[1].imshow(need, origin="lower", cmap="viridis", aspect="auto", vmin=0.5, vmax=1.5)
     for i in range(len(mus)):
         for j in range(len(slopes)):
@@ -369,4 +334,4 @@ def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
         a.set_yticks(range(len(mus)), [f"{m:g}" for m in mus])
         a.set_xlabel("slope (deg)")
         a.set_ylabel("mu")
-    return _finish(fig, path)
+    return save(fig, path)

@@ -1,11 +1,9 @@
-"""The paper's figures of a run (Figs. 3-8) as PNG files, and the climb as an animated GIF.
-
-Matplotlib is imported inside the functions (``import wair`` stays free of it), and figures are
-drawn on their own Agg canvases, so nothing touches pyplot's global state or the user's backend.
+"""The paper's figures of a run (Figs. 3-8) as PNG files, the climb as an animated GIF, and the
+figure of a sweep across slopes (``sweep_figure``), with the helpers of ``wair.report.figures``.
 
 Frames: the log is in the slope frame (x along the slope, y normal to it). The world frame has X
-horizontal and Z up, the slope frame rotated by alpha about the lateral axis:
-X = x cos(alpha) - y sin(alpha), Z = x sin(alpha) + y cos(alpha); the COM is at y = y0.
+horizontal and Z up, the slope frame rotated by the slope angle (rad) about the lateral axis:
+X = x cos(slope) - y sin(slope), Z = x sin(slope) + y cos(slope); the COM is at y = y0.
 """
 
 from __future__ import annotations
@@ -15,6 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from .figures import figure, save, step_marks
 
 #: File names of :func:`write_figures`, in order.
 FIGURES = (
@@ -32,31 +32,17 @@ _BODY_HEIGHT = 0.12  # m
 _HIP_X = 0.15  # m, hips ahead and behind the COM along the body
 
 
-def _figure(width: float, height: float, layout: str | None = "constrained"):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), layout=layout)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _world(x: np.ndarray, y: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+def _world(x: np.ndarray, y: np.ndarray, slope: float) -> tuple[np.ndarray, np.ndarray]:
     """World (X, Z) of slope-frame points (x along, y normal), m."""
-    c, s = math.cos(alpha), math.sin(alpha)
+    c, s = math.cos(slope), math.sin(slope)
     return x * c - y * s, x * s + y * c
-
-
-def _step_marks(ax, t_step: float, duration: float) -> None:
-    if 0 < t_step < duration:
-        ax.axvline(t_step, color="0.6", lw=0.8, ls=":", zorder=0)
 
 
 class _Robot:
     """Artists of one drawing of the VLIP robot on the slope (world frame)."""
 
-    def __init__(self, ax, alpha: float, y0: float, spacing: float, force_scale: float, color, lw=1.5, a=1.0):
-        self.ax, self.alpha, self.y0, self.spacing, self.scale = ax, alpha, y0, spacing, force_scale
+    def __init__(self, ax, slope: float, y0: float, spacing: float, force_scale: float, color, lw=1.5, a=1.0):
+        self.ax, self.slope, self.y0, self.spacing, self.scale = ax, slope, y0, spacing, force_scale
         kw = {"color": color, "alpha": a}
         (self.body,) = ax.plot([], [], lw=lw, **kw)
         (self.legs,) = ax.plot([], [], lw=lw * 0.8, **kw)
@@ -72,7 +58,7 @@ class _Robot:
         self.grf.set_alpha(a)
 
     def update(self, x: float, x_cop: float, lam: tuple[float, float], f: tuple[float, float]) -> None:
-        al, y0 = self.alpha, self.y0
+        al, y0 = self.slope, self.y0
         hl, hh = 0.5 * _BODY_LENGTH, 0.5 * _BODY_HEIGHT
         bx = np.array([x - hl, x + hl, x + hl, x - hl, x - hl])
         by = np.array([y0 - hh, y0 - hh, y0 + hh, y0 + hh, y0 - hh])
@@ -96,17 +82,17 @@ class _Robot:
         self.grf.set_position((px[0], pz[0]))
 
 
-def _climb_axes(fig, log: dict, alpha: float, y0: float, margin: float = 0.45):
+def _climb_axes(fig, log: dict, slope: float, y0: float, margin: float = 0.45):
     ax = fig.add_subplot()
     x = log["x"]
     lo, hi = (
         float(min(x.min(), log["x_cop"].min())) - margin,
         float(max(x.max(), log["x_cop"].max())) + margin,
     )
-    sx, sz = _world(np.array([lo, hi]), np.zeros(2), alpha)
+    sx, sz = _world(np.array([lo, hi]), np.zeros(2), slope)
     ax.fill_between(sx, sz, sz.min() - 0.3, color="0.85", zorder=0)
     ax.plot(sx, sz, color="0.3", lw=1.2)
-    rx, rz = _world(log["x_ref"], np.full_like(log["x_ref"], y0), alpha)
+    rx, rz = _world(log["x_ref"], np.full_like(log["x_ref"], y0), slope)
     ax.plot(rx, rz, color="0.5", lw=0.8, ls="--", label="reference (COM)")
     ax.set_aspect("equal")
     ax.set_xlabel("world X, horizontal (m)")
@@ -124,16 +110,16 @@ def _force_scale(log: dict) -> float:
 
 
 def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8) -> Path:
-    alpha, y0 = math.radians(scenario.slope_deg), params.vlip_height
-    fig = _figure(7.5, 6.0)
-    ax = _climb_axes(fig, log, alpha, y0)
+    slope, y0 = scenario.slope, params.vlip_height
+    fig = figure(7.5, 6.0)
+    ax = _climb_axes(fig, log, slope, y0)
     scale = _force_scale(log)
     idx = np.linspace(0, len(log["t"]) - 1, n_snap).round().astype(int)
     cmap = __import__("matplotlib").colormaps["viridis"]
     for j, k in enumerate(idx):
         frac = j / max(1, n_snap - 1)
         robot = _Robot(
-            ax, alpha, y0, scenario.foot_spacing, scale, cmap(0.1 + 0.8 * frac), lw=1.3, a=0.45 + 0.55 * frac
+            ax, slope, y0, scenario.foot_spacing, scale, cmap(0.1 + 0.8 * frac), lw=1.3, a=0.45 + 0.55 * frac
         )
         robot.update(
             log["x"][k],
@@ -141,7 +127,7 @@ def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8) -> 
             (log["lambda_x"][k], log["lambda_y"][k]),
             (log["F_x"][k], log["F_y"][k]),
         )
-        gx, gz = _world(np.array([log["x"][k]]), np.array([-0.07]), alpha)  # just inside the ground
+        gx, gz = _world(np.array([log["x"][k]]), np.array([-0.07]), slope)  # just inside the ground
         ax.text(
             gx[0],
             gz[0],
@@ -157,18 +143,17 @@ def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8) -> 
     ax.plot([], [], color="tab:green", label="ground reaction at the COP")
     ax.legend(loc="upper left", fontsize=8)
     ax.set_title(f"Fig. 3: VLIP climbing a {scenario.slope_deg:g} deg slope, snapshots")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
 
 
 def fig3_gif(log: dict, scenario, params, path: Path, frames: int = 50, dpi: int = 60) -> Path:
     from matplotlib.animation import PillowWriter
 
-    alpha, y0 = math.radians(scenario.slope_deg), params.vlip_height
-    fig = _figure(6.0, 5.0, layout=None)  # a fixed layout: no re-layout per frame
+    slope, y0 = scenario.slope, params.vlip_height
+    fig = figure(6.0, 5.0, layout=None)  # a fixed layout: no re-layout per frame
     fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.93)
-    ax = _climb_axes(fig, log, alpha, y0)
-    robot = _Robot(ax, alpha, y0, scenario.foot_spacing, _force_scale(log), "tab:blue")
+    ax = _climb_axes(fig, log, slope, y0)
+    robot = _Robot(ax, slope, y0, scenario.foot_spacing, _force_scale(log), "tab:blue")
     label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
     ax.set_title(f"VLIP on a {scenario.slope_deg:g} deg slope")
     duration = float(log["t"][-1] - log["t"][0]) or 1.0
@@ -188,13 +173,13 @@ def fig3_gif(log: dict, scenario, params, path: Path, frames: int = 50, dpi: int
 
 
 def fig4_world_tracking(log: dict, scenario, params, path: Path) -> Path:
-    alpha, y0 = math.radians(scenario.slope_deg), params.vlip_height
+    slope, y0 = scenario.slope, params.vlip_height
     t = log["t"]
-    X, Z = _world(log["x"], np.full_like(t, y0), alpha)
-    Xr, Zr = _world(log["x_ref"], np.full_like(t, y0), alpha)
-    c, s = math.cos(alpha), math.sin(alpha)
+    X, Z = _world(log["x"], np.full_like(t, y0), slope)
+    Xr, Zr = _world(log["x_ref"], np.full_like(t, y0), slope)
+    c, s = math.cos(slope), math.sin(slope)
     Vx, Vz, Vxr, Vzr = log["xdot"] * c, log["xdot"] * s, log["xdot_ref"] * c, log["xdot_ref"] * s
-    fig = _figure(9.0, 6.5)
+    fig = figure(9.0, 6.5)
     axs = fig.subplots(2, 2, sharex=True)
     ax = axs[0, 0]
     ax.plot(t, X, label="X")
@@ -219,20 +204,19 @@ def fig4_world_tracking(log: dict, scenario, params, path: Path) -> Path:
     ax.plot(t, 1e3 * (Vz - Vzr), label="Zdot - ref")
     ax.set_ylabel("velocity error (mm/s)")
     for ax in axs.flat:
-        _step_marks(ax, scenario.t_step, scenario.duration)
+        step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     for ax in axs[1]:
         ax.set_xlabel("time (s)")
     fig.suptitle(f"Fig. 4: tracking of body position and velocity ({scenario.slope_deg:g} deg slope)")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
 
 
 def fig5_cop_tracking(log: dict, scenario, params, path: Path) -> Path:
     t = log["t"]
     xi, xi_ref = log["x"] - log["x_cop"], log["x_ref"] - log["x_cop"]
-    fig = _figure(9.0, 5.5)
+    fig = figure(9.0, 5.5)
     axs = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
     ax = axs[0]
     ax.plot(t, xi, label="x_com - x_cop")
@@ -250,16 +234,15 @@ def fig5_cop_tracking(log: dict, scenario, params, path: Path) -> Path:
     ax.set_ylabel("error (mm)")
     ax.set_xlabel("time (s)")
     for ax in axs:
-        _step_marks(ax, scenario.t_step, scenario.duration)
+        step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
     fig.suptitle("Fig. 5: position tracking in the COP frame")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
 
 
 def fig6_forces(log: dict, scenario, params, path: Path) -> Path:
     t = log["t"]
-    fig = _figure(9.0, 6.0)
+    fig = figure(9.0, 6.0)
     axs = fig.subplots(2, 1, sharex=True)
     ax = axs[0]
     ax.plot(t, log["lambda_x"], label="lambda_x (tangential)")
@@ -279,18 +262,17 @@ def fig6_forces(log: dict, scenario, params, path: Path) -> Path:
     ax.set_xlabel("time (s)")
     ax.set_title(f"thruster forces from eq. 10 ({scenario.slope_deg:g} deg slope)")
     for ax in axs:
-        _step_marks(ax, scenario.t_step, scenario.duration)
+        step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
     fig.suptitle("Fig. 6: ground reaction and thruster forces")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
 
 
 def fig7_friction_cone(log: dict, scenario, params, path: Path) -> Path:
     t, lx, ly = log["t"], log["lambda_x"], log["lambda_y"]
     mu = scenario.mu
-    fig = _figure(10.0, 4.5)
+    fig = figure(10.0, 4.5)
     axs = fig.subplots(1, 2, width_ratios=(1, 1.6))
     ax = axs[0]
     top = float(ly.max()) * 1.1 + 1
@@ -320,17 +302,16 @@ def fig7_friction_cone(log: dict, scenario, params, path: Path) -> Path:
     ax.set_ylabel("friction ratio (-)")
     ax.set_title("friction use over time")
     ax.legend(fontsize=8, loc="lower right")
-    _step_marks(ax, scenario.t_step, scenario.duration)
+    step_marks(ax, scenario.t_step, scenario.duration)
     for ax in axs:
         ax.grid(alpha=0.3)
     fig.suptitle(f"Fig. 7: friction cone constraint satisfaction (mu = {mu:g})")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
 
 
 def fig8_solver(log: dict, scenario, params, path: Path) -> Path:
     t, us, it = log["t"], log["solve_us"], log["iterations"]
-    fig = _figure(10.0, 6.0)
+    fig = figure(10.0, 6.0)
     gs = fig.add_gridspec(2, 2, width_ratios=(2.2, 1))
     ax = fig.add_subplot(gs[0, 0])
     ax.semilogy(t, us, lw=0.7)
@@ -363,10 +344,9 @@ def fig8_solver(log: dict, scenario, params, path: Path) -> Path:
     for a in (ax, ax2, ax3):
         a.grid(alpha=0.3)
     for a in (ax, ax2):
-        _step_marks(a, scenario.t_step, scenario.duration)
+        step_marks(a, scenario.t_step, scenario.duration)
     fig.suptitle("Fig. 8: solve times and iterations")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)
 
 
 _WRITERS = {
@@ -380,13 +360,16 @@ _WRITERS = {
 }
 
 
-def write_figures(run, out_dir: str | Path, progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """Write all figures of ``run`` (a :class:`wair.vlip_sim.Run`) into ``out_dir``; their paths."""
+def write_figures(
+    log: dict, scenario, out_dir: str | Path, progress: Callable[[int, int], None] | None = None
+) -> list[Path]:
+    """Write ``FIGURES`` of a run's ``log`` (the columns of ``wair.sim.schema.LOG_COLUMNS``, of
+    either plant) and its ``scenario`` into ``out_dir``; their paths."""
     out_dir = Path(out_dir)
-    params = run.scenario.husky_params()
+    params = scenario.husky_params()
     paths = []
     for i, name in enumerate(FIGURES):
-        paths.append(_WRITERS[name](run.log, run.scenario, params, out_dir / name))
+        paths.append(_WRITERS[name](log, scenario, params, out_dir / name))
         if progress is not None:
             progress(i + 1, len(FIGURES))
     return paths
@@ -395,7 +378,7 @@ def write_figures(run, out_dir: str | Path, progress: Callable[[int, int], None]
 def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     """Thrust needed, tracking error, cone margin and solve time against slope, one line per mu."""
     path = Path(path)
-    fig = _figure(10.0, 7.0)
+    fig = figure(10.0, 7.0)
     axs = fig.subplots(2, 2, sharex=True)
     mus = sorted({r["mu"] for r in rows})
     for mu in mus:
@@ -439,5 +422,4 @@ def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     for ax in axs[1]:
         ax.set_xlabel("slope (deg)")
     fig.suptitle(title or "Sweep over the slope")
-    fig.savefig(path, dpi=110)
-    return path
+    return save(fig, path)

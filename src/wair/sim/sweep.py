@@ -1,33 +1,34 @@
-"""The climb across slopes (and friction coefficients): parallel runs, a table and a plot.
+"""The climb across slopes (and friction coefficients) on either plant: one parallel runner.
 
-Each scenario runs in its own process (``concurrent.futures`` with the "spawn" start method,
-so no solver state is shared); its summary becomes one row of the table. Solve times measured
-with several runs in parallel compete for the cores: compare them across rows, not with a run
-on an idle machine.
+Each scenario runs in its own process of one pool (``concurrent.futures`` with the "spawn"
+start method, so no solver state is shared), or in this process with ``jobs=1``; its summary
+(``wair.sim.summary``) is what comes back. Workers die with their parent: each one watches the
+process that started it and exits when it is gone (killed, even by SIGKILL), so no worker and
+no resource tracker outlives a sweep. Solve times measured with several runs in parallel
+compete for the cores: compare them across rows, not with a run on an idle machine.
 
 The VLIP's ground reaction forces, tracking and solve times do not depend on the slope (eq. 12:
 the thrusters cancel gravity along and normal to the slope), so across slopes only the thrust
-changes for ``--plant vlip``; the HROM plant (``wair.hrom_sim``) is where the slope shows.
+changes for ``plant="vlip"``; the HROM plant (``wair.sim.hrom``) is where the slope shows.
 """
 
 from __future__ import annotations
 
-import csv
 import math
+import os
+import threading
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict
 from multiprocessing import get_context
-from pathlib import Path
 
-from .vlip import Scenario, simulate
+from ..control.hrom import HromSettings
+from .scenario import Scenario
 
-#: Columns of ``sweep.csv``, in order (units in the names).
-TABLE_COLUMNS = (
-    "slope_deg", "mu", "thrust_max_along_N", "thrust_max_normal_N", "thrust_max_total_N",
-    "thrust_capacity_N", "steps_over_capacity", "position_rmse_m", "velocity_rmse_mps",
-    "cone_max_ratio", "cone_mean_ratio", "cone_min_margin_N", "cone_violations", "min_normal_force_N",
-    "qp_failures", "solve_median_us", "solve_p99_us", "iterations_max", "wall_time_s",
-)  # fmt: skip
+PLANTS = ("vlip", "hrom")
+#: How often (s) a worker checks that its parent is alive.
+PARENT_POLL_S = 0.2
 
 
 def parse_slopes(text: str) -> list[float]:
@@ -61,85 +62,73 @@ def parse_slopes(text: str) -> list[float]:
     return slopes
 
 
-def _run_one(fields: dict) -> dict:
-    return simulate(Scenario(**fields)).summary
+def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None) -> dict:
+    """The summary of ``scenario`` on ``plant`` ("vlip" or "hrom", with the HROM's ``settings``)."""
+    if plant == "hrom":
+        from .hrom import run_hrom
+
+        return run_hrom(scenario, settings, compare_vlip=False).summary
+    from .vlip import simulate
+
+    return simulate(scenario).summary
 
 
-def run_vlip(
-    scenarios: Sequence[Scenario], jobs: int | None = None, progress: Callable[[int, int], None] | None = None
+def _worker(plant: str, fields: dict, settings: dict | None) -> dict:
+    return run_one(plant, Scenario(**fields), None if settings is None else HromSettings(**settings))
+
+
+def _watch_parent(parent: int) -> None:
+    """Pool initializer: a daemon thread that ends this worker when ``parent`` is gone."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="wair-parent-watch", daemon=True).start()
+
+
+def run_sweep(
+    scenarios: Sequence[Scenario],
+    plant: str = "vlip",
+    jobs: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    settings: HromSettings | None = None,
 ) -> list[dict]:
-    """Summaries of ``scenarios`` (in their order), run in up to ``jobs`` processes."""
-    from dataclasses import asdict
-
+    """Summaries of ``scenarios`` on ``plant`` (in their order), in up to ``jobs`` processes
+    (default: one per core; ``jobs=1`` runs them here, one after the other). ``progress(done,
+    total)`` after each run; ``settings``: the HROM controller's (default ``HromSettings()``)."""
+    if plant not in PLANTS:
+        raise ValueError(f"plant: expected one of {PLANTS}, got {plant!r}")
+    scenarios = list(scenarios)
     for s in scenarios:
-        s.validate()
-    if jobs == 1 or len(scenarios) == 1:
+        if not isinstance(s, Scenario):
+            raise ValueError(f"scenarios: expected wair.Scenario items, got {type(s).__name__}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
+        raise ValueError(f"jobs: expected an integer >= 1 or None, got {jobs!r}")
+    if plant == "hrom" and settings is None:
+        settings = HromSettings()
+    workers = min(jobs or os.cpu_count() or 1, len(scenarios))
+    if workers <= 1:
         out = []
         for i, s in enumerate(scenarios):
-            out.append(simulate(s).summary)
+            out.append(run_one(plant, s, settings))
             if progress is not None:
                 progress(i + 1, len(scenarios))
         return out
     results: list[dict | None] = [None] * len(scenarios)
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-        futures = {pool.submit(_run_one, asdict(s)): i for i, s in enumerate(scenarios)}
+    plain = None if settings is None else asdict(settings)
+    pool = ProcessPoolExecutor(
+        workers, get_context("spawn"), initializer=_watch_parent, initargs=(os.getpid(),)
+    )
+    try:
+        futures = {pool.submit(_worker, plant, asdict(s), plain): i for i, s in enumerate(scenarios)}
         for done, fut in enumerate(as_completed(futures), 1):
             results[futures[fut]] = fut.result()
             if progress is not None:
                 progress(done, len(scenarios))
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # an interrupt does not wait for the rest
+        raise
+    pool.shutdown()
     return results  # type: ignore[return-value]
-
-
-def row(summary: dict) -> dict:
-    """One row of the table from a run's summary."""
-    inputs = summary["inputs"]
-    return {
-        "slope_deg": inputs["slope_deg"],
-        "mu": inputs["mu"],
-        "thrust_max_along_N": summary["thrust_N"]["max_along"],
-        "thrust_max_normal_N": summary["thrust_N"]["max_normal"],
-        "thrust_max_total_N": summary["thrust_N"]["max_total"],
-        "thrust_capacity_N": summary["thrust_N"].get("capacity"),
-        "steps_over_capacity": summary["thrust_N"].get("steps_over_capacity"),
-        "position_rmse_m": summary["tracking"]["position_rmse_m"],
-        "velocity_rmse_mps": summary["tracking"]["velocity_rmse_mps"],
-        "cone_max_ratio": summary["friction_cone"]["max_ratio"],
-        "cone_mean_ratio": summary["friction_cone"].get("mean_ratio"),
-        "cone_min_margin_N": summary["friction_cone"].get("min_margin_N"),
-        "cone_violations": summary["friction_cone"]["violations"],
-        "min_normal_force_N": summary["min_normal_force_N"],
-        "qp_failures": summary["qp_failures"],
-        "solve_median_us": summary["solve_time_us"]["median"],
-        "solve_p99_us": summary["solve_time_us"]["p99"],
-        "iterations_max": summary["iterations"]["max"],
-        "wall_time_s": summary["wall_time_s"],
-    }
-
-
-def write_table(rows: list[dict], path: str | Path) -> Path:
-    path = Path(path)
-    with path.open("w", encoding="utf-8", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=TABLE_COLUMNS, extrasaction="ignore", lineterminator="\n")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in TABLE_COLUMNS})
-    return path
-
-
-def format_table(rows: list[dict]) -> str:
-    """A short fixed-width view of the table for the terminal."""
-    cols = [
-        ("slope", "slope_deg", "{:5.0f}"), ("mu", "mu", "{:5.2f}"),
-        ("|F|max N", "thrust_max_total_N", "{:8.1f}"), ("Fx max", "thrust_max_along_N", "{:7.1f}"),
-        ("|Fy|max", "thrust_max_normal_N", "{:7.1f}"), ("pos rmse mm", "position_rmse_m", "{:11.2f}"),
-        ("cone ratio", "cone_max_ratio", "{:10.3f}"), ("fails", "qp_failures", "{:5d}"),
-        ("med us", "solve_median_us", "{:6.1f}"), ("p99 us", "solve_p99_us", "{:6.1f}"),
-    ]  # fmt: skip
-    lines = ["  ".join(h.rjust(len(fmt.format(0))) for h, _, fmt in cols)]
-    for r in rows:
-        cells = []
-        for _, key, fmt in cols:
-            v = r[key] * (1e3 if key == "position_rmse_m" else 1)
-            cells.append(fmt.format(int(v) if "d" in fmt else float(v)))
-        lines.append("  ".join(cells))
-    return "\n".join(lines)

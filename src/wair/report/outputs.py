@@ -1,0 +1,210 @@
+"""Everything a run or a sweep writes, from the data ``wair.sim`` returns.
+
+A VLIP run (``write_run``): ``log.csv`` (``wair.sim.schema.LOG_COLUMNS``), ``summary.json``
+(``wair.sim.summary``) and the paper's figures (``vlip_figures.FIGURES``). An HROM run
+(``write_hrom_run``): ``log.csv`` (the VLIP columns for the HROM's COM, then
+``hrom_columns()``), ``summary.json``, ``vlip_log.csv`` (the VLIP run of the same scenario, the
+prediction it is compared with), the VLIP figures drawn from the HROM's COM and
+``HROM_FIGURES``. A sweep (``write_sweep``): ``sweep.csv`` (one row per run, ``TABLE_COLUMNS``,
+with its verdict), ``sweep.json`` (the summaries) and ``sweep.png``; on the HROM also the
+feasibility map ``hrom_feasibility.csv/.json/.png`` (``FEASIBILITY_COLUMNS``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from ..sim.schema import LOG_COLUMNS
+from . import hrom_figures, vlip_figures
+from .files import write_json, write_log, write_table
+
+Progress = Callable[[int, int], None] | None
+
+#: The figures ``write_hrom_run`` writes beside the VLIP run's (``vlip_figures.FIGURES``).
+HROM_FIGURES = (
+    "hrom_com.png",
+    "hrom_attitude.png",
+    "hrom_feet.png",
+    "hrom_legs.png",
+    "hrom_thrust.png",
+    "hrom_animation.gif",
+)
+#: Columns of ``sweep.csv``, in order (units in the names).
+TABLE_COLUMNS = (
+    "slope_deg", "mu", "success", "failure", "failure_time_s", "thrust_max_along_N", "thrust_max_normal_N",
+    "thrust_max_total_N", "thrust_capacity_N", "steps_over_capacity", "position_rmse_m", "velocity_rmse_mps",
+    "cone_max_ratio", "cone_mean_ratio", "cone_min_margin_N", "cone_violations", "min_normal_force_N",
+    "qp_failures", "solve_median_us", "solve_p99_us", "iterations_max", "wall_time_s",
+)  # fmt: skip
+#: Columns of ``hrom_feasibility.csv``.
+FEASIBILITY_COLUMNS = (
+    "slope_deg", "mu", "success", "failure", "failure_time_s", "completed", "thrust_needed_max_N",
+    "thrust_needed_median_N", "thrust_limit_N", "thrust_needed_over_limit", "thrust_saturated_fraction",
+    "thrust_weight_share", "attitude_max_error_deg", "max_hip_angle_deg", "leg_length_min_m",
+    "leg_length_max_m", "min_cone_margin_N", "max_friction_use", "tracking_max_abs_m",
+    "normal_offset_max_abs_m", "realtime_factor",
+)  # fmt: skip
+
+
+def _scaled(progress: Progress, lo: float, hi: float) -> Progress:
+    """A progress(done, total) that maps a sub-task onto [lo, hi] of a 0-100 bar."""
+    if progress is None:
+        return None
+
+    def report(done: int, total: int) -> None:
+        progress(int(round(100 * (lo + (hi - lo) * done / max(total, 1)))), 100)
+
+    return report
+
+
+def write_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
+    """A VLIP run (``wair.sim.vlip.Run``) into ``out_dir`` (existing): log, summary, figures."""
+    out = Path(out_dir)
+    paths = [write_log(out / "log.csv", run.log, LOG_COLUMNS), write_json(out / "summary.json", run.summary)]
+    if figures:
+        paths += vlip_figures.write_figures(run.log, run.scenario, out, progress)
+    return paths
+
+
+def write_hrom_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
+    """An HROM run (``wair.sim.hrom.HromRun``) into ``out_dir`` (existing): log (every column),
+    summary, the VLIP run's log and, with ``figures``, the VLIP run's figures (from the HROM's
+    COM) and ``HROM_FIGURES``."""
+    out = Path(out_dir)
+    paths = [write_log(out / "log.csv", run.log), write_json(out / "summary.json", run.summary)]
+    if run.vlip is not None:
+        paths.append(write_log(out / "vlip_log.csv", run.vlip.log, LOG_COLUMNS))
+    if figures:
+        paths += _hrom_figures(run, out, progress)
+    return paths
+
+
+def _hrom_figures(run, out: Path, progress: Progress) -> list[Path]:
+    s, log = run.scenario, run.log
+    params = s.husky_params()
+    title = f"HROM, slope {s.slope_deg:g} deg, mu {s.mu:g}"
+    vlip_log = run.vlip.log if run.vlip is not None else None
+    jobs = [
+        lambda: vlip_figures.write_figures(log, s, out),
+        lambda: hrom_figures.plot_com(
+            log, vlip_log, out / "hrom_com.png", title + ": COM, VLIP prediction vs HROM", params.vlip_height
+        ),
+        lambda: hrom_figures.plot_attitude(
+            log, run.settings.attitude_bound, out / "hrom_attitude.png", title
+        ),
+        lambda: hrom_figures.plot_feet(log, s.mu, out / "hrom_feet.png", title),
+        lambda: hrom_figures.plot_legs(log, params, out / "hrom_legs.png", title),
+        lambda: hrom_figures.plot_thrust(log, params.thruster_max_thrust, out / "hrom_thrust.png", title),
+        lambda: hrom_figures.animate(log, params, s.slope, out / "hrom_animation.gif"),
+    ]
+    paths: list[Path] = []
+    for i, job in enumerate(jobs):
+        result = job()
+        paths += result if isinstance(result, list) else [result]
+        if progress is not None:
+            progress(i + 1, len(jobs))
+    return paths
+
+
+def _verdict_cells(summary: dict) -> dict:
+    failure = summary["failure"]
+    return {
+        "success": summary["success"],
+        "failure": None if failure is None else failure["constraint"],
+        "failure_time_s": None if failure is None else failure["time_s"],
+    }
+
+
+def table_row(summary: dict) -> dict:
+    """One row of ``sweep.csv`` from a run's summary (either plant)."""
+    inputs, thrust = summary["inputs"], summary["thrust_N"]
+    cone, tracking = summary["friction_cone"], summary["tracking"]
+    row = {"slope_deg": inputs["slope_deg"], "mu": inputs["mu"]} | _verdict_cells(summary)
+    return row | {
+        "thrust_max_along_N": thrust["max_along"],
+        "thrust_max_normal_N": thrust["max_normal"],
+        "thrust_max_total_N": thrust["max_total"],
+        "thrust_capacity_N": thrust["capacity"],
+        "steps_over_capacity": thrust["steps_over_capacity"],
+        "position_rmse_m": tracking["position_rmse_m"],
+        "velocity_rmse_mps": tracking["velocity_rmse_mps"],
+        "cone_max_ratio": cone["max_ratio"],
+        "cone_mean_ratio": cone["mean_ratio"],
+        "cone_min_margin_N": cone["min_margin_N"],
+        "cone_violations": cone["violations"],
+        "min_normal_force_N": summary["min_normal_force_N"],
+        "qp_failures": summary["qp_failures"],
+        "solve_median_us": summary["solve_time_us"]["median"],
+        "solve_p99_us": summary["solve_time_us"]["p99"],
+        "iterations_max": summary["iterations"]["max"],
+        "wall_time_s": summary["wall_time_s"],
+    }
+
+
+def feasibility_row(summary: dict) -> dict:
+    """One row of the HROM's feasibility map from a run's summary."""
+    h = summary["hrom"]
+    thrust, legs, feet, com = h["thrust"], h["legs"], h["feet"], h["com"]
+    row = {"slope_deg": summary["inputs"]["slope_deg"], "mu": summary["inputs"]["mu"]} | _verdict_cells(
+        summary
+    )
+    return row | {
+        "completed": summary["completed"],
+        "thrust_needed_max_N": thrust["needed_max_N"],
+        "thrust_needed_median_N": thrust["needed_median_N"],
+        "thrust_limit_N": thrust["limit_per_thruster_N"],
+        "thrust_needed_over_limit": thrust["needed_over_limit"],
+        "thrust_saturated_fraction": thrust["saturated_fraction"],
+        "thrust_weight_share": thrust["weight_share_mean"],
+        "attitude_max_error_deg": h["attitude"]["max_error_deg"],
+        "max_hip_angle_deg": legs["max_hip_angle_deg"],
+        "leg_length_min_m": legs["length_range_m"][0],
+        "leg_length_max_m": legs["length_range_m"][1],
+        "min_cone_margin_N": feet["min_cone_margin_N"],
+        "max_friction_use": feet["max_friction_use"],
+        "tracking_max_abs_m": com["tracking_max_abs_m"],
+        "normal_offset_max_abs_m": com["normal_offset_max_abs_m"],
+        "realtime_factor": summary["realtime_factor"],
+    }
+
+
+def write_sweep(summaries: Sequence[dict], out_dir: str | Path, title: str = "") -> list[Path]:
+    """``sweep.csv``, ``sweep.json`` and ``sweep.png`` of a sweep's summaries into ``out_dir``
+    (existing); for HROM summaries also ``hrom_feasibility.csv``, ``.json`` and ``.png``."""
+    out = Path(out_dir)
+    rows = [table_row(s) for s in summaries]
+    paths = [
+        write_table(out / "sweep.csv", TABLE_COLUMNS, rows),
+        write_json(out / "sweep.json", list(summaries)),
+        vlip_figures.sweep_figure(rows, out / "sweep.png", title=title),
+    ]
+    if summaries and all(s["plant"] == "hrom" for s in summaries):
+        feasibility = [feasibility_row(s) for s in summaries]
+        f_max = summaries[0]["hrom"]["thrust"]["limit_per_thruster_N"]
+        paths += [
+            write_table(out / "hrom_feasibility.csv", FEASIBILITY_COLUMNS, feasibility),
+            write_json(out / "hrom_feasibility.json", feasibility),
+            hrom_figures.plot_feasibility(feasibility, f_max, out / "hrom_feasibility.png"),
+        ]
+    return paths
+
+
+def format_table(rows: Sequence[dict]) -> str:
+    """A short fixed-width view of ``sweep.csv``'s rows for the terminal."""
+    cols = [
+        ("slope", "slope_deg", "{:5.0f}"), ("mu", "mu", "{:5.2f}"),
+        ("|F|max N", "thrust_max_total_N", "{:8.1f}"), ("Fx max", "thrust_max_along_N", "{:7.1f}"),
+        ("|Fy|max", "thrust_max_normal_N", "{:7.1f}"), ("pos rmse mm", "position_rmse_m", "{:11.2f}"),
+        ("cone ratio", "cone_max_ratio", "{:10.3f}"), ("fails", "qp_failures", "{:5d}"),
+        ("med us", "solve_median_us", "{:6.1f}"), ("p99 us", "solve_p99_us", "{:6.1f}"),
+    ]  # fmt: skip
+    lines = ["  ".join(h.rjust(len(fmt.format(0))) for h, _, fmt in cols) + "  verdict"]
+    for r in rows:
+        cells = []
+        for _, key, fmt in cols:
+            v = r[key] * (1e3 if key == "position_rmse_m" else 1)
+            cells.append(fmt.format(int(v) if "d" in fmt else float(v)))
+        verdict = "ok" if r["success"] else f"FAILED: {r['failure']} at {r['failure_time_s']:.2f} s"
+        lines.append("  ".join(cells) + "  " + verdict)
+    return "\n".join(lines)

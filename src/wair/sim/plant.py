@@ -1,0 +1,129 @@
+"""The HROM plant: the generated rigid body of eq. 7 with massless legs on fixed footholds, RK4.
+
+Frames and units: SI, radians. World W (z up, gravity -z), slope S = W rotated by the slope
+angle about the world y axis, body B, and the chart frame C below.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from ..dynamics.hrom import Hrom
+from ..geometry import euler_rate_matrix, euler_zyx, rot_y, rotation_zyx, world_angular_velocity
+from ..params import HuskyParams
+from .scenario import rk4_step
+
+
+class HromPlant:
+    """The HROM rigid body (eq. 7, generated C) with massless legs on fixed footholds, RK4.
+
+    The body state is integrated in ZYX Euler angles of a chart frame C fixed to the body,
+    ``R_WC = R_WB Ry(slope)``: C coincides with the world frame when the body is aligned with
+    the slope, so the chart angles are the attitude relative to the slope-aligned pose and
+    stay far from the Euler singularity at every slope, a vertical wall included (the body's
+    own ZYX angles would sit exactly on it there: pitch = -90 deg). The generated model is the
+    same; only its parameters are expressed in C (inertia ``R_BC' I_B R_BC``, hip and thruster
+    offsets ``R_BC' l``), since ``HuskyParams`` is a runtime input of every generated function.
+
+    State ``x = [p_B (m, world), Phi_C (rad), pdot_B (m/s), Phidot_C (rad/s)]`` (12). Inputs
+    over a step: thruster forces ``f_t`` (12, N, world, held) applied at the thrusters
+    (u_e = B_t(q) f_t at every RK4 stage), foot forces ``lam`` (12, N, world, held) applied at
+    the fixed footholds ``feet`` (4, 3, m, world) of the legs in ``stance``. The leg states
+    q_L (of the chart model) follow from the pose and the footholds by the generated inverse
+    kinematics of eq. 3 at every stage (``Hrom.foothold_dynamics``), so the foot Jacobians
+    J_i(q_d) of ``forward_dynamics`` act at the footholds. Swing legs carry no force.
+    """
+
+    def __init__(self, params: HuskyParams | None = None, slope: float = 0.0, emitter: str = "sympy") -> None:
+        self.params = HuskyParams() if params is None else params
+        if isinstance(slope, bool) or not (
+            isinstance(slope, int | float | np.floating) and math.isfinite(slope)
+        ):
+            raise ValueError(f"slope: expected a finite angle in rad, got {slope!r}")
+        self.slope = float(slope)
+        self.r_bc = rot_y(self.slope)
+        p = self.params
+        chart = replace(
+            p,
+            inertia=self.r_bc.T @ p.inertia @ self.r_bc,
+            hip_offsets=p.hip_offsets @ self.r_bc,
+            thruster_offsets=p.thruster_offsets @ self.r_bc,
+        )
+        self.model = Hrom(chart, emitter)
+        self._hips_c = np.array(chart.hip_offsets, dtype=float)
+        self._leg_states = self.model.kernel("leg_states_from_footholds")
+
+    # ------------------------------------------------------------------ state conversion
+
+    def chart_rotation(self, x: np.ndarray) -> np.ndarray:
+        """R_WC of the state ``x``."""
+        return rotation_zyx(x[3:6])
+
+    def body_rotation(self, x: np.ndarray) -> np.ndarray:
+        """R_WB = R_WC R_BC' of the state ``x`` (body to world)."""
+        return rotation_zyx(x[3:6]) @ self.r_bc.T
+
+    def angular_velocity(self, x: np.ndarray) -> np.ndarray:
+        """omega (rad/s, world) = R_WC E(Phi_C) Phidot_C."""
+        return world_angular_velocity(x[3:6], x[9:12])
+
+    def state(self, p_b: np.ndarray, r_wb: np.ndarray, pdot_b: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Plant state of a pose (m, world; body to world rotation) and rates (m/s, rad/s, world)."""
+        r_wc = np.asarray(r_wb, dtype=float) @ self.r_bc
+        phi = euler_zyx(r_wc)
+        rates = np.linalg.solve(r_wc @ euler_rate_matrix(phi), np.asarray(omega, dtype=float))
+        return np.concatenate([np.asarray(p_b, dtype=float), phi, np.asarray(pdot_b, dtype=float), rates])
+
+    def leg_states(self, x: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """The legs' states (4, 3) [phi_i, gamma_i (rad), l_i (m)] of the body (eq. 2) that put
+        the feet at ``feet`` (4, 3, m, world): the generated ``leg_states_from_footholds`` of the
+        chart model, whose hip angle is the body's less the slope (R_WC Ry(phi_C) = R_WB
+        Ry(slope + phi_C)), so phi = phi_C + slope, wrapped to (-pi, pi]."""
+        legs = self._leg_states(
+            x[:6], np.ascontiguousarray(feet, dtype=float).ravel(), self.model.parameter_vector
+        )
+        legs = legs.reshape(4, 3)
+        phi = legs[:, 0] + self.slope
+        legs[:, 0] = np.where(phi > math.pi, phi - 2.0 * math.pi, phi)
+        return legs
+
+    # ------------------------------------------------------------------ physics
+
+    def integrate(
+        self,
+        x: np.ndarray,
+        f_t: np.ndarray,
+        lam: np.ndarray,
+        feet: np.ndarray,
+        stance: tuple[int, ...],
+        dt: float,
+        n_steps: int,
+    ) -> np.ndarray:
+        """``n_steps`` RK4 steps of ``dt`` (s) with ``f_t`` and ``lam`` held; returns the new state.
+
+        Only the legs in ``stance`` (indices 0-3, FR, HR, FL, HL) are solved for; the others
+        carry no force (their entries of ``lam`` must be zero) and their feet are put at their
+        nominal place under the hip in the pose at the start (at leg length y0), so that their
+        kinematics is regular over the step whatever ``feet`` holds for them. Raises ValueError
+        (from the generated code) if a stage state is not finite.
+        """
+        model = self.model
+        # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
+        # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
+        fdyn, par = model.kernel("foothold_dynamics"), model.parameter_vector
+        f_t = np.ascontiguousarray(f_t, dtype=float)
+        lam = np.ascontiguousarray(lam, dtype=float)
+        footholds = np.array(feet, dtype=float).reshape(4, 3)
+        rot = self.chart_rotation(x)
+        for i in set(range(4)) - set(stance):
+            footholds[i] = x[:3] + rot @ (self._hips_c[i] - [0.0, 0.0, self.params.vlip_height])
+        footholds = footholds.ravel()
+
+        def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return fdyn(q, v, f_t, footholds, lam, par)
+
+        q, v = rk4_step(accel, np.array(x[:6], dtype=float), np.array(x[6:], dtype=float), float(dt), n_steps)
+        return np.concatenate([q, v])

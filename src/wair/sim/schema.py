@@ -1,0 +1,82 @@
+"""The columns of the logs of both runs, their types, units and frames.
+
+A log is a dict column name -> array with one row per MPC step: the state at the sample time
+t, the inputs held over [t, t + dt]. The VLIP run's log has ``LOG_COLUMNS``; the HROM run's
+has ``LOG_COLUMNS`` (for the HROM's COM along the slope) followed by ``hrom_columns()``.
+"""
+
+from __future__ import annotations
+
+from ..params import LEGS
+
+#: Columns of the VLIP run's log, in order (units and frames in ``COLUMN_DOC``).
+LOG_COLUMNS = (
+    "t", "x", "xdot", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lambda_y", "F_x", "F_y", "xddot",
+    "solve_us", "iterations", "status", "fallback", "relinearised",
+)  # fmt: skip
+#: Columns holding text, and integers; every other column holds floats.
+TEXT_COLUMNS = ("status", "fallback")
+INTEGER_COLUMNS = ("iterations", "relinearised")
+
+#: Units and frames of the columns (by name or prefix), slope frame S unless said otherwise.
+COLUMN_DOC = {
+    "t": "time of the sample, s",
+    "x, xdot": "COM position (m) and velocity (m/s) along the slope at the sample",
+    "x_ref, xdot_ref": "reference position (m) and velocity (m/s)",
+    "x_cop": "COP along the slope, m (the midpoint of the stance footholds)",
+    "lambda_x, lambda_y": "ground reaction applied over the step, N, with the signs of eq. 10",
+    "F_x, F_y": "thrust of eq. 10 (yddot = 0), N, along and normal to the slope",
+    "xddot": "COM acceleration of eq. 12 at the sample, m/s^2",
+    "solve_us": "wall time of the whole MPC step, us",
+    "iterations": "ProxSuite iterations",
+    "status": 'the MPC step: "solved" or why not',
+    "fallback": '"" (the solution), "plan" or "hold" (see wair.control.mpc)',
+    "relinearised": "1 if the MPC re-linearised its model at this step",
+    # The HROM's columns.
+    "p_": "body COM position, m, world",
+    "roll, pitch, yaw": "body ZYX Euler angles (the paper's Phi_B), rad",
+    "att_": "attitude error, rotation vector of R_WB R_target', rad, world",
+    "posture_pitch": "attitude target: pitch about S-y from the slope-aligned pose, rad",
+    "v_": "COM velocity, m/s, world",
+    "omega_": "body angular velocity, rad/s, world",
+    "com_s_, comdot_s_": "COM lateral (y) and normal (z) position and velocity in the slope frame S, m, m/s",
+    "stance_pair": "0: FR+HL in stance, 1: FL+HR",
+    "contact_<leg>": "1 if the leg is in stance",
+    "f_<leg>_": "foot force on the robot, N, slope frame (x along, y lateral, z normal); 0 in swing",
+    "cone_margin_<leg>": "mu f_z - |f_t| of the exact friction cone, N (NaN in swing)",
+    "dist_": "force-distribution QP: max |residual| (N, N m), iterations, wall time (us)",
+    "foot_<leg>_": "foot position, m, world (stance: the foothold; swing: the swing path)",
+    "phi_, gamma_, l_": "leg states (eq. 2): rad, rad, m",
+    "leg_margin_<leg>": "least margin to the leg limits, min(l - l_min, l_max - l, a_max - |phi|,"
+    " a_max - |gamma|), m or rad (< 0: violated)",
+    "thrust_<k>_x/y/z, _norm": "thruster force, N, world, and its magnitude",
+    "thrust_needed_max": "largest thruster force the minimum-norm allocation of the desired wrench needs, N",
+    "thrust_saturated": "1 if the desired wrench was beyond the thrust limit",
+    "alloc_": "thrust-allocation: max |residual| (N, N m), QP iterations (0: closed form), wall time (us)",
+    "thrust_F_s_": "thrusters' total desired force, N, slope frame (x, z: eq. 10's F_x, F_y)",
+    "wrench_": "thrusters' desired wrench about the COM, N and N m, world",
+    "vlip_pred_x": "VLIP prediction of x at the next row from this row's HROM state and input, m",
+    "vlip_pred_error": "the HROM's x at the next row minus that prediction, m",
+}
+
+
+def hrom_columns() -> list[str]:
+    """Names of the HROM columns of the log, after ``LOG_COLUMNS`` (units in ``COLUMN_DOC``)."""
+    cols = ["p_x", "p_y", "p_z", "roll", "pitch", "yaw", "att_x", "att_y", "att_z", "posture_pitch"]
+    cols += ["v_x", "v_y", "v_z", "omega_x", "omega_y", "omega_z"]
+    cols += ["com_s_y", "com_s_z", "comdot_s_y", "comdot_s_z", "stance_pair"]
+    for leg in LEGS:
+        cols += [f"contact_{leg}", f"f_{leg}_x", f"f_{leg}_y", f"f_{leg}_z", f"cone_margin_{leg}"]
+    cols += ["dist_residual", "dist_iterations", "dist_solve_us"]
+    for leg in LEGS:
+        cols += [f"foot_{leg}_x", f"foot_{leg}_y", f"foot_{leg}_z"]
+    for leg in LEGS:
+        cols += [f"phi_{leg}", f"gamma_{leg}", f"l_{leg}"]
+    cols += [f"leg_margin_{leg}" for leg in LEGS]
+    for k in LEGS:
+        cols += [f"thrust_{k}_x", f"thrust_{k}_y", f"thrust_{k}_z", f"thrust_{k}_norm"]
+    cols += ["thrust_needed_max", "thrust_saturated", "alloc_residual", "alloc_iterations", "alloc_solve_us"]
+    cols += ["thrust_F_s_x", "thrust_F_s_y", "thrust_F_s_z"]
+    cols += ["wrench_F_x", "wrench_F_y", "wrench_F_z", "wrench_tau_x", "wrench_tau_y", "wrench_tau_z"]
+    cols += ["vlip_pred_x", "vlip_pred_error"]
+    return cols
