@@ -1,4 +1,4 @@
-"""The MPC: one step through the wair API, six QP solvers, the closed loop, the horizon.
+"""The MPC: one step through the wair API, six QP solvers, the closed loop, the horizon, the hard cases.
 
 All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 0.01 s, 10 s):
 
@@ -6,22 +6,31 @@ All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 
    solutions from quadprog (a dual active-set method, exact to rounding on these small
    strictly convex QPs; DAQP, another exact active-set method, is held against it).
 2. One whole MPC step through the wair API: the run's 1000 ``Mpc.solve(x0, x_ref, x_cop)``
-   calls replayed through a fresh ``Mpc`` (QP data update + ProxSuite solve + checks + u_0),
+   calls replayed through a fresh ``Mpc`` (QP data update + solve + checks + u_0; the dense
+   form at this horizon is solved by DAQP, the sparse one by ProxSuite, ``wair.control.mpc``),
    timed by ``MpcResult.solve_time_us``; ``PASSES`` passes, the median of their medians and
    of their 99th percentiles (the machine is shared and noisy; a single pass's p99 is its
    tenth-largest of 1000 samples). The first call (QP construction and a cold solve) is
    reported apart. Accuracy: the largest |u_0 - u_0,exact| over the sequence.
-3. The same recorded QPs given to ProxSuite (dense, warm-started as the Mpc does it, and cold
-   one-shot), DAQP, quadprog, OSQP (warm-started, polished), PIQP (dense, warm object) and
-   Clarabel (one-shot): only the solver call and the extraction of the solution are timed
-   (Python wrapper included: that is how wair would call them). Tolerances as tight as each
-   solver takes (1e-9 where it has one); agreement against the exact solutions.
+3. The same recorded QPs given to wair's two solver objects (``wair.control.qp``: DAQP as
+   ``ActiveSetQp``, ProxSuite dense as ``ProxQp`` with the MPC's settings, warm-started and
+   with its certificate), ProxSuite cold one-shot, quadprog, OSQP (warm-started, polished),
+   PIQP (dense, warm object) and Clarabel (one-shot): only the solver call and the extraction
+   of the solution are timed (Python wrapper included: that is how wair would call them).
+   Tolerances as tight as each solver takes (1e-9 where it has one); agreement against the
+   exact solutions.
 4. The whole 10 s closed-loop run (``wair.simulate()``, plant and MPC), wall time, median of
    ``PASSES``; the target is 50x faster than real time.
 5. The step time against the horizon (5 to 100) for ProxSuite's dense qp_form (condensed QP,
    2N variables: the dense factorisation grows with the cube of N) and its sparse qp_form
    (uncondensed QP, 4N variables and 2N dynamics equalities: linear in N): 2 s runs with the
-   velocity step at 1 s. Plot: ``benchmarks/results/mpc_horizon.png``.
+   velocity step at 1 s; "rescues" counts the steps solved by the exact active-set rescue
+   after ProxSuite failed. Plot: ``benchmarks/results/mpc_horizon.png``.
+6. The hard cases of issue 8: the dense form at horizon 100 and dt = 0.05 s, and
+   ``lambda_x_max = 0`` (statuses and rescues of 10 s runs); and the truthfulness of
+   ProxSuite's "solved" (the sparse form, warm-started from state to unrelated state): how
+   many u_0 are wrong by more than 1e-6 N with and without the certificate of
+   ``wair.control.qp``.
 
 Run with the wair environment (``make bench``). Writes ``benchmarks/results/mpc.md``.
 """
@@ -105,7 +114,8 @@ def wair_steps(run, exact: np.ndarray, qp_form: str = "dense") -> dict:
         "relin_median": float(np.median(p[:, relin])) if relin.any() else float("nan"),
         "plain_median": float(np.median(p[:, ~relin])),
         "plain_p99": float(np.median([np.percentile(x[~relin], 99) for x in p])),
-        "multi_iter_n": int(np.sum((iters > 2) & ~relin)),
+        "it_median": int(np.median(iters)),
+        "multi_iter_n": int(np.sum((iters > np.median(iters) + 1) & ~relin)),
     }
 
 
@@ -137,36 +147,32 @@ def _time(fn, qps, exact, passes=3):
 
 
 def solver_proxsuite_warm(relin):
-    from proxsuite import proxqp
+    from wair.control.mpc_config import MpcConfig
+    from wair.control.qp import ProxQp
 
     def fn(k, qp, st):
         if k == 0:
-            q = proxqp.dense.QP(len(qp.g), 0, len(qp.g), True)
-            s = q.settings
-            s.eps_abs, s.eps_rel, s.check_duality_gap, s.eps_duality_gap_abs, s.eps_duality_gap_rel = (
-                1e-9,
-                0,
-                True,
-                1e-9,
-                1e-12,
-            )
-            s.default_rho, s.refactor_rho_threshold, s.default_mu_in, s.mu_min_in = 1e-9, 1e-10, 1e-6, 1e-9
-            s.max_iter = s.max_iter_in = 50
+            q = st["q"] = ProxQp(len(qp.g), 0, len(qp.g), MpcConfig().qp_settings(), box=True)
             q.init(qp.H, qp.g, None, None, qp.C, qp.l, qp.u, qp.lb, qp.ub)
-            q.solve()
-            s.initial_guess = proxqp.WARM_START_WITH_PREVIOUS_RESULT
-            st["q"] = q
         else:
             q = st["q"]
-            if relin[k]:
-                q.update(H=qp.H, g=qp.g)
-            else:
-                q.update(g=qp.g)
-            q.solve()
-        r = q.results
-        return r.x[:2].copy(), r.info.iter, r.info.status == proxqp.PROXQP_SOLVED
+            q.update(H=qp.H, g=qp.g) if relin[k] else q.update(g=qp.g)
+        ok = q.solve() == "solved"
+        return q.x[:2].copy(), q.iterations, ok
 
     return fn
+
+
+def solver_active_set(k, qp, st):
+    from wair.control.qp import ActiveSetQp, QpSettings
+
+    if k == 0:
+        st["q"] = ActiveSetQp(QpSettings())
+        st["q"].init(qp.H, qp.g, None, None, qp.C, qp.l, qp.u, qp.lb, qp.ub)
+    q = st["q"]
+    q.update(H=qp.H, g=qp.g)
+    ok = q.solve() == "solved"
+    return q.x[:2].copy(), q.iterations, ok
 
 
 def solver_proxsuite_cold(k, qp, st):
@@ -281,18 +287,20 @@ def horizon_scaling() -> list[dict]:
     rows = []
     for qp_form in ("dense", "sparse"):
         for n in HORIZONS:
-            meds, p99s, its, itmax, fails = [], [], [], 0, 0
+            meds, p99s, its, itmax, fails, rescues = [], [], [], 0, 0, 0
             for _ in range(3):
-                s = simulate(horizon=n, qp_form=qp_form, duration=2.0, t_step=1.0).summary
+                run = simulate(horizon=n, qp_form=qp_form, duration=2.0, t_step=1.0)
+                s = run.summary
                 meds.append(s["solve_time_us"]["median"])
                 p99s.append(s["solve_time_us"]["p99"])
                 its.append(s["iterations"]["mean"])
                 itmax = max(itmax, s["iterations"]["max"])
                 fails += s["qp_failures"]
+                rescues += int(np.sum(run.log["fallback"] == "active_set"))
             rows.append(
                 {"qp_form": qp_form, "horizon": n, "median": float(np.median(meds)),
                  "p99": float(np.median(p99s)), "it_mean": float(np.mean(its)), "it_max": itmax,
-                 "fails": fails}
+                 "fails": fails, "rescues": rescues}
             )  # fmt: skip
     return rows
 
@@ -329,6 +337,76 @@ def horizon_plot(rows: list[dict], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
+# ---------------------------------------------------------------------------------- 6. hard cases
+def hard_cases() -> list[str]:
+    """Issue 8's feasible QPs that failed, and the truthfulness of ProxSuite's "solved"."""
+    import math
+
+    from wair.control import qp as qp_module
+    from wair.control.mpc import Mpc
+
+    lines = [
+        "## Hard cases (issue 8): 10 s runs",
+        "",
+        "| case | steps | solved | rescued | QP failures | statuses | step median / p99 (us) | RMSE (mm) |",
+        "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: |",
+    ]  # fmt: skip
+    cases = {
+        "dense, horizon 100, dt 0.05 s": {"horizon": 100, "dt": 0.05},
+        "sparse, horizon 100, dt 0.05 s": {"horizon": 100, "dt": 0.05, "qp_form": "sparse"},
+        "lambda_x_max = 0": {"lambda_x_max": 0.0},
+    }
+    for name, kw in cases.items():
+        run = simulate(**kw)
+        st, fb = run.log["status"].astype(str), run.log["fallback"].astype(str)
+        kinds = ", ".join(f"{k}: {int(np.sum(st == k))}" for k in sorted(set(st)))
+        t = run.summary["solve_time_us"]
+        lines.append(
+            f"| {name} | {len(st)} | {int(np.sum(st == 'solved'))} | {int(np.sum(fb == 'active_set'))} | "
+            f"{run.summary['qp_failures']} | {kinds} | {t['median']:.0f} / {t['p99']:.0f} | "
+            f"{1e3 * run.summary['tracking']['position_rmse_m']:.2f} |"
+        )
+    # ProxSuite warm-started from state to unrelated state (the sparse form: ProxSuite's),
+    # u_0 against quadprog, with the certificate and without it.
+    import quadprog
+
+    def wrong(certify: bool) -> tuple[int, int]:
+        holds = qp_module._Certificate.holds
+        if not certify:
+            qp_module._Certificate.holds = lambda self: True
+        try:
+            rng, bad, solved = np.random.default_rng(0), 0, 0
+            mpc = Mpc(wair.Vlip(), qp_form="sparse", relinearise_dlambda=math.inf, active_set_rescue=certify)
+            for _ in range(3000):
+                x = rng.normal(0.0, 0.3, 2)
+                t = 0.01 * np.arange(1, 6)
+                v = rng.normal(0.2, 0.5)
+                res = mpc.solve(
+                    x, np.column_stack([x[0] + rng.normal(0, 0.3) + v * t, np.full(5, v)]), rng.normal(0, 0.3)
+                )
+                if res.status != "solved":
+                    continue
+                q = mpc.qp()
+                lo = np.isfinite(q.l)
+                a = np.vstack([q.A, -q.C, q.C[lo]])
+                xq = quadprog.solve_qp(q.H, -q.g, a.T, np.concatenate([q.b, -q.u, q.l[lo]]), len(q.b))[0]
+                solved += 1
+                bad += bool(np.abs(xq[:2] - res.u0).max() > 1e-6)
+            return bad, solved
+        finally:
+            qp_module._Certificate.holds = holds
+
+    (b0, n0), (b1, n1) = wrong(False), wrong(True)
+    lines += [
+        "",
+        f"ProxSuite warm-started from state to unrelated state (sparse form, 3000 solves): {b0} of {n0} "
+        f'"solved" u_0 wrong by more than 1e-6 N without the certificate, {b1} of {n1} with it '
+        "(rejected answers go to the active-set rescue).",
+        "",
+    ]
+    return lines
+
+
 # ---------------------------------------------------------------------------------- main
 def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -353,7 +431,7 @@ def main() -> None:
         return "yes" if value <= target else "NO"
 
     lines += [
-        "## One whole MPC step through the wair API (update + ProxSuite solve + u_0), horizon 5",
+        "## One whole MPC step through the wair API (update + solve + u_0), horizon 5",
         "",
         "| qp_form | median | p99 | max | mean | iterations mean / max | max abs(u_0 - exact), N | 1st |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
@@ -373,16 +451,18 @@ def main() -> None:
         "",
         f"The tail (dense): {w['relin_n']} of 999 steps re-linearise the model and pass a new Hessian "
         f"(median {w['relin_median']:.0f} us); the other steps have median {w['plain_median']:.1f} us "
-        f"and p99 {w['plain_p99']:.1f} us; {w['multi_iter_n']} of them need more than 2 iterations "
+        f"and p99 {w['plain_p99']:.1f} us; {w['multi_iter_n']} of them need more than {w['it_median'] + 1} "
+        "iterations "
         "(around the velocity step and the COP steps).",
         "",
     ]
 
     print("solvers on the recorded sequence ...", flush=True)
     solvers = [
-        ("ProxSuite dense, warm (as wair)", solver_proxsuite_warm(relin)),
+        ("DAQP, cold (wair's dense form: ActiveSetQp)", solver_active_set),
+        ("ProxSuite dense, warm, certified (wair's ProxQp, MPC settings)", solver_proxsuite_warm(relin)),
         ("ProxSuite dense, cold one-shot", solver_proxsuite_cold),
-        ("DAQP (Python)", solver_daqp),
+        ("DAQP (Python, direct)", solver_daqp),
         ("quadprog", solver_quadprog),
         ("OSQP, warm, polished", solver_osqp(relin)),
         ("PIQP dense, warm object", solver_piqp(relin)),
@@ -428,16 +508,18 @@ def main() -> None:
     lines += [
         "## Step time against the horizon (2 s runs, velocity step at 1 s; median of 3 runs)",
         "",
-        "| qp_form | horizon | median | p99 | iterations mean / max | QP failures |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
+        "| qp_form | horizon | median | p99 | iterations mean / max | QP failures | rescues |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
             f"| {r['qp_form']} | {r['horizon']} | {r['median']:.0f} | {r['p99']:.0f} | "
-            f"{r['it_mean']:.1f} / {r['it_max']} | {r['fails']} |"
+            f"{r['it_mean']:.1f} / {r['it_max']} | {r['fails']} | {r['rescues']} |"
         )
     horizon_plot(rows, RESULTS / "mpc_horizon.png")
     lines += ["", "Plot: `benchmarks/results/mpc_horizon.png`.", ""]
+    print("hard cases ...", flush=True)
+    lines += hard_cases()
     text = "\n".join(lines)
     (RESULTS / "mpc.md").write_text(text, encoding="utf-8")
     print(text)

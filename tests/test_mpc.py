@@ -45,16 +45,17 @@ def test_zoh_matches_discretise_affine(vlip, x, u, dt):
 
 def _cost(mpc: Mpc, x0, x_ref, x_cop, plan) -> float:
     """||Z - Z_ref||_Q^2 + ||U - U_hold||_R^2 by stepping the discrete model, written independently."""
-    f, g, gd = mpc._model
-    q = np.array([mpc.weights["q_position"], mpc.weights["q_velocity"]])
-    r = np.array([mpc.weights["r_lambda_x"], mpc.weights["r_lambda_y"]])
+    f, g, gd = mpc._model.fggd
+    c = mpc.config
+    q = np.array([c.q_position, c.q_velocity])
+    r = np.array([c.r_lambda_x, c.r_lambda_y])
     y0 = mpc.vlip.params.vlip_height
     xi = np.array(x0, dtype=float) - [x_cop, 0.0]
     j = 0.0
     for k in range(mpc.horizon):
         xi = f @ xi + g @ plan[k] + gd
         zr = x_ref[k] - [x_cop, 0.0]
-        hold = np.array([mpc.lambda_min * (zr[0] - 0.5 * mpc.dt * zr[1]) / y0, 0.0])
+        hold = np.array([c.lambda_min * (zr[0] - 0.5 * c.dt * zr[1]) / y0, 0.0])
         j += q @ (xi - zr) ** 2 + r @ (plan[k] - hold) ** 2
     return j
 
@@ -67,8 +68,8 @@ def test_condensed_qp_is_the_cost(vlip, discretisation, about, horizon):
     H, W, the stacked affine term V, the COP shift and the hold-force reference are right."""
     mpc = Mpc(vlip, horizon=horizon, discretisation=discretisation, linearise_about=about)
     x0, x_cop = np.array([1.234, 0.31]), 1.3
-    x_ref = _ref(1.24, 0.35, horizon, mpc.dt)
-    mpc._u_last = np.array([2.0, 17.0])  # a linearisation point with lambda_y != lambda_min
+    x_ref = _ref(1.24, 0.35, horizon, mpc.config.dt)
+    mpc._u_last = (2.0, 17.0)  # a linearisation point with lambda_y != lambda_min
     mpc.solve(x0, x_ref, x_cop)
     qp = mpc.qp()
     rng = np.random.default_rng(1)
@@ -85,7 +86,7 @@ def test_model_is_the_generated_linearisation(vlip):
     x0 = np.array([0.52, 0.2])
     res = mpc.solve(x0, _ref(0.52, 0.2, 5, 0.01), 0.5)
     f, g, gd = vlip.discretise(0.01, "euler", x0=np.array([0.0, 0.2]), u0=np.array([0.0, 5.0]), x_cop=0.0)
-    for got, want in zip(mpc._model, (f, g, gd), strict=True):
+    for got, want in zip(mpc._model.fggd, (f, g, gd), strict=True):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
     # and the plan's predicted states follow the same recursion
     pred = mpc.predict(x0, res.plan, 0.5)
@@ -264,7 +265,9 @@ def test_failure_after_success_follows_the_plan_then_holds(vlip):
 
 
 def test_iteration_limit_is_a_counted_failure(vlip):
-    mpc = Mpc(vlip, max_iter=1)
+    """Without the active-set rescue, ProxSuite's iteration limit is a counted failure with a fallback
+    (the sparse form: the dense one is solved by the active-set method at this horizon)."""
+    mpc = Mpc(vlip, max_iter=1, active_set_rescue=False, qp_form="sparse")
     statuses = set()
     x = np.array([0.0, 0.2])
     for k in range(30):
@@ -280,7 +283,7 @@ def test_infeasible_scenario_runs_to_the_end():
     run = wair.simulate(lambda_min=250.0, lambda_y_max=200.0, duration=0.5)
     s = run.summary
     assert s["qp_failures"] == s["steps"] == 50
-    assert s["failure_statuses"] and "solved" not in s["failure_statuses"]
+    assert set(run.log["status"]) == {"infeasible_bounds"}
     for name in ("x", "xdot", "lambda_x", "lambda_y", "F_x", "F_y"):
         assert np.all(np.isfinite(run.log[name]))
     assert set(run.log["fallback"]) == {"hold"}

@@ -1,19 +1,17 @@
-"""The controllers that carry the VLIP MPC's forces onto the HROM: frames, legs, QPs, attitude.
+"""The HROM controller under the VLIP MPC: attitude, posture and the controller itself.
 
-Everything below the VLIP MPC (``wair.Mpc``) in the stack of ``wair.hrom_sim``:
+Everything below the VLIP MPC (``wair.Mpc``) in the stack of ``wair.sim.hrom``:
 
-1. frames: the slope frame S and the rotations between W, S and the body B;
-2. ``leg_ik``: the analytic inverse of the leg kinematics of eq. 3;
-3. ``ForceDistribution``: a ProxSuite QP that splits the MPC's total ground force between the
-   stance feet so that their COP is the planned one, each foot inside its friction pyramid;
-4. ``ThrustAllocator``: the four thruster force vectors for a desired generalised force u_e
-   within the per-thruster thrust limit (closed form, else a ProxSuite QP);
-5. ``AttitudeLaw``: a PD on SO(3) to a target attitude, and ``posture_pitch`` /
+1. ``leg_ik``: the inverse of the leg kinematics of eq. 3 written in NumPy (the controller
+   itself uses the generated ``Hrom.leg_states_from_footholds``);
+2. ``wair.control.contact``: the foot forces (``ForceDistribution``) and thruster forces
+   (``ThrustAllocator``) that realise the MPC's wrench;
+3. ``AttitudeLaw``: a PD on SO(3) to a target attitude, and ``posture_pitch`` /
    ``footholds`` / ``posture_limits``: the target (thrust vectoring by posture) and the leg
    geometry that bounds it;
-6. ``HromController``: 3-5 put together under the MPC, one call per MPC step.
+4. ``HromController``: 2-3 put together under the MPC, one call per MPC step.
 
-Frames (SI units, radians):
+Frames (SI units, radians; rotations from ``wair.geometry``):
 
 - World W: z up, gravity ``-g e_z``. Slope S: W rotated by the slope angle alpha about the
   world y axis, ``R_WS = Ry(-alpha)``, so S-x = [cos a, 0, sin a] points up the slope and
@@ -28,12 +26,22 @@ Frames (SI units, radians):
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import cone_margin, cross, moment, rot_y, rotation_log, slope_rotation
+from ..dynamics.hrom import Hrom
+from ..geometry import cross, moment, rot_y, rotation_log, slope_rotation
+from .contact import (
+    Allocation,
+    Distribution,
+    ForceDistribution,
+    ThrustAllocator,
+    min_norm_allocation,  # noqa: F401 (the package's older import path)
+)
+
+#: The stance pairs of the diagonal gait (leg indices FR, HR, FL, HL = 0-3): FR+HL, FL+HR.
+STANCE_PAIRS = ((0, 3), (2, 1))
 
 # ----------------------------------------------------------------------------- legs
 
@@ -52,377 +60,6 @@ def leg_ik(d: np.ndarray) -> np.ndarray:
     gamma = np.arcsin(np.clip(d[..., 1] / np.where(length > 0, length, 1.0), -1.0, 1.0))
     phi = np.arctan2(-d[..., 0], -d[..., 2])
     return np.stack([phi, gamma, length], axis=-1)
-
-
-def leg_limit_margins(
-    q_leg: np.ndarray, length_min: float, length_max: float, angle_max: float
-) -> np.ndarray:
-    """Margins to the leg limits, m and rad, >= 0 inside: [l - l_min, l_max - l, a_max - |phi|,
-    a_max - |gamma|] per leg; ``q_leg`` is (..., 3) rows [phi, gamma, l]."""
-    q_leg = np.asarray(q_leg, dtype=float)
-    return np.stack(
-        [
-            q_leg[..., 2] - length_min,
-            length_max - q_leg[..., 2],
-            angle_max - np.abs(q_leg[..., 0]),
-            angle_max - np.abs(q_leg[..., 1]),
-        ],
-        axis=-1,
-    )
-
-
-def _pyramid_rows(mu: float) -> np.ndarray:
-    """Rows c with c . f <= 0: the regular eight-sided pyramid around the cone |f_t| <= mu f_n.
-
-    Faces at every 45 degrees, each tangent to the cone: exact along the slope axes (so every
-    sagittal force the MPC admits, |lambda_x| <= mu lambda_y, is realisable with no lateral
-    force) and at most 1/cos(22.5 deg) - 1 = 8.2 % outside the cone between the faces. The
-    exact cone is checked on the result (``cone_margin``).
-    """
-    rows = []
-    for k in range(8):
-        a = k * math.pi / 4
-        rows.append([math.cos(a), math.sin(a), -mu])
-    return np.array(rows)
-
-
-# ----------------------------------------------------------------------------- QP helpers
-
-
-def _proxqp(n: int, n_eq: int, n_in: int):
-    from proxsuite import proxqp
-
-    qp = proxqp.dense.QP(n, n_eq, n_in)
-    qp.settings.eps_abs = 1e-9
-    qp.settings.eps_rel = 0.0
-    qp.settings.max_iter = 1000
-    # The elastic QPs below are feasible and bounded by construction; ProxSuite's default
-    # infeasibility test (1e-4) misfires on them after a warm start from a distant solution.
-    qp.settings.eps_primal_inf = 1e-12
-    qp.settings.eps_dual_inf = 1e-12
-    qp.settings.verbose = False
-    qp.settings.compute_timings = False
-    qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-    return qp, proxqp
-
-
-def _status_name(status) -> str:
-    return str(status).rsplit(".", 1)[-1]
-
-
-def _solve(qp, proxqp) -> None:
-    """Solve warm-started; if that fails, once more from no initial guess."""
-    qp.solve()
-    if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-        qp.settings.initial_guess = proxqp.InitialGuess.NO_INITIAL_GUESS
-        qp.solve()
-        qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-
-
-# ----------------------------------------------------------------------------- force distribution
-
-
-@dataclass
-class Distribution:
-    """Result of ``ForceDistribution.solve``.
-
-    ``forces`` (n_feet, 3): foot forces on the robot, N, slope frame S. ``residual`` (4): the
-    part of [F_x, F_y, F_z (N), COP moment (N m)] not realised (0 when feasible).
-    ``cone_margin`` (n_feet): ``mu f_n - |f_t|``, N, of the exact cone. ``status`` the ProxSuite
-    status name, ``iterations``, ``solve_time_us`` (wall time of the whole call).
-    """
-
-    forces: np.ndarray
-    residual: np.ndarray
-    cone_margin: np.ndarray
-    status: str
-    iterations: int
-    solve_time_us: float
-
-    @property
-    def feasible(self) -> bool:
-        """The commanded total force and COP are realised to 1e-6 and every foot is in its cone."""
-        return bool(np.max(np.abs(self.residual)) <= 1e-6 and np.min(self.cone_margin) >= -1e-6)
-
-
-class ForceDistribution:
-    """Split a total ground force between stance feet: a QP on ProxSuite, built once.
-
-    Decision variables: the foot forces f_i (3 each, N, slope frame S, on the robot) and
-    elastic slacks s+, s- >= 0 (4 each) of the four equalities
-
-        sum_i f_i = F                                   (total force, 3 rows)
-        sum_i f_z,i (x_i - x_cop) = 0                   (the feet's COP along S-x is x_cop)
-
-    with ``F = [-lambda_x, 0, lambda_y]`` from the VLIP MPC. Inequalities: each f_i in the
-    eight-sided friction pyramid (``_pyramid_rows``) and ``f_z,i >= f_min``. Cost:
-
-        sum_i (|f_t,i|^2 / n_i + eps f_z,i^2) + rho . (s+ + s-)
-
-    where n_i is the share of the normal force the two equalities of f_z imply for a pair of
-    feet (for any other count, equal shares): tangential forces in proportion to the normal
-    ones, the split that keeps every foot equally far from slipping. The shares depend on the
-    footholds and the COP only, so within a gait step only the right-hand side changes and
-    ProxSuite keeps its factorisation. The slacks carry an exact (L1) penalty: when
-    the commanded force and COP are realisable they are realised exactly (to the solver
-    tolerance, 1e-9), and when they are not the QP returns the closest realisable forces and
-    the unrealised part in ``residual``, in the order: the normal force is kept first (penalty
-    1e5 per N), then the COP (1e4 per N m), then the tangential force (1e3 per N): the body is
-    not dropped to keep the COP, and traction is what gives way at the friction limit. The
-    lateral COP is not constrained: for two feet it follows from the normal split.
-    """
-
-    def __init__(self, mu: float, n_feet: int = 2, f_min: float = 0.0) -> None:
-        if not (np.isfinite(mu) and mu > 0):
-            raise ValueError(f"mu: expected a positive friction coefficient, got {mu!r}")
-        if not (isinstance(n_feet, int) and n_feet >= 1):
-            raise ValueError(f"n_feet: expected a positive int, got {n_feet!r}")
-        if not (np.isfinite(f_min) and f_min >= 0):
-            raise ValueError(f"f_min: expected a non-negative force in N, got {f_min!r}")
-        self.mu, self.n_feet, self.f_min = float(mu), n_feet, float(f_min)
-        nf = 3 * n_feet
-        self._n = nf + 8
-        pyramid = _pyramid_rows(self.mu)
-        n_in = 9 * n_feet + 8
-        c = np.zeros((n_in, self._n))
-        for i in range(n_feet):
-            c[8 * i : 8 * i + 8, 3 * i : 3 * i + 3] = pyramid
-            c[8 * n_feet + i, 3 * i + 2] = 1.0
-        c[9 * n_feet :, nf:] = np.eye(8)
-        self._c = c
-        self._l = np.concatenate([np.full(8 * n_feet, -1e20), np.full(n_feet, self.f_min), np.zeros(8)])
-        self._u = np.concatenate([np.zeros(8 * n_feet), np.full(n_feet, 1e20), np.full(8, 1e20)])
-        rho = np.array([1e3, 1e3, 1e5, 1e4])  # per N, per N m for the COP row
-        self._g = np.concatenate([np.zeros(nf), rho, rho])
-        self._a = np.zeros((4, self._n))
-        self._a[:, nf : nf + 4] = np.eye(4)
-        self._a[:, nf + 4 :] = -np.eye(4)
-        for i in range(n_feet):
-            self._a[0:3, 3 * i : 3 * i + 3] = np.eye(3)
-        self._h = np.zeros((self._n, self._n))
-        self._h[nf:, nf:] = 1e-8 * np.eye(8)
-        self._qp, self._proxqp = _proxqp(self._n, 4, n_in)
-        self._initialised = False
-        self._key = None
-
-    def normal_split(self, feet_x: np.ndarray, normal: float, x_cop: float) -> np.ndarray:
-        """Normal forces (N) that the total ``normal`` and the COP ``x_cop`` (m, S-x) imply."""
-        if self.n_feet == 2 and abs(feet_x[1] - feet_x[0]) > 1e-9:
-            w = (feet_x[1] - x_cop) / (feet_x[1] - feet_x[0])
-            return normal * np.array([w, 1.0 - w])
-        return np.full(self.n_feet, normal / self.n_feet)
-
-    def solve(self, feet: np.ndarray, force: np.ndarray, x_cop: float) -> Distribution:
-        """Foot forces realising the total ``force`` (3, N, S) with the COP at ``x_cop`` (m, S-x).
-
-        ``feet`` (n_feet, 2 or 3): foot positions in S (m); only S-x enters the COP row.
-        """
-        feet = np.asarray(feet, dtype=float)
-        force = np.asarray(force, dtype=float)
-        if feet.shape[0] != self.n_feet or feet.ndim != 2 or feet.shape[1] < 1:
-            raise ValueError(f"feet: expected shape ({self.n_feet}, 2 or 3), got {feet.shape}")
-        if force.shape != (3,) or not np.all(np.isfinite(force)):
-            raise ValueError(f"force: expected 3 finite numbers (N, slope frame), got {force!r}")
-        if not np.isfinite(x_cop) or not np.all(np.isfinite(feet)):
-            raise ValueError("feet and x_cop: expected finite positions in m")
-        t0 = time.perf_counter_ns()
-        nf = 3 * self.n_feet
-        a = self._a
-        qp = self._qp
-        b = np.array([force[0], force[1], force[2], 0.0])
-        key = (tuple(feet[:, 0].tolist()), float(x_cop))
-        if key != self._key:  # new stance: new weights and COP row; else only b changes
-            self._key = key
-            shares = np.maximum(self.normal_split(feet[:, 0], 1.0, x_cop), 1e-3)
-            h = self._h
-            for i in range(self.n_feet):
-                w = 2.0 / shares[i]
-                h[3 * i, 3 * i] = h[3 * i + 1, 3 * i + 1] = w
-                h[3 * i + 2, 3 * i + 2] = 2e-6 * w
-            a[3, 2:nf:3] = feet[:, 0] - x_cop
-            if self._initialised:
-                qp.update(H=h, A=a, b=b, update_preconditioner=False)
-            else:
-                qp.init(h, self._g, a, b, self._c, self._l, self._u)
-                self._initialised = True
-        else:
-            qp.update(b=b, update_preconditioner=False)
-        _solve(qp, self._proxqp)
-        z = qp.results.x
-        forces = z[:nf].reshape(self.n_feet, 3).copy()
-        residual = b - a[:, :nf] @ z[:nf]
-        info = qp.results.info
-        return Distribution(
-            forces=forces,
-            residual=residual,
-            cone_margin=cone_margin(forces, self.mu),
-            status=_status_name(info.status),
-            iterations=int(info.iter),
-            solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
-        )
-
-
-# ----------------------------------------------------------------------------- thrust allocation
-
-
-@dataclass
-class Allocation:
-    """Result of ``ThrustAllocator.solve``.
-
-    ``forces`` (4, 3): thruster forces, N, world frame, rows FR, HR, FL, HL, each within the
-    limit. ``residual`` (6): the part of the desired generalised force not realised (N, N m).
-    ``norms`` (4): |f_i|, N. ``saturated``: the desired force could not be realised within
-    the limit. ``status`` ("min_norm" when the closed form sufficed, else ProxSuite's),
-    ``iterations`` (all QP passes), ``solve_time_us`` (wall time of the whole call);
-    ``needed``: the largest thruster force of the minimum-norm allocation, N, whatever the
-    limit (what the task asks of the thrusters).
-    """
-
-    forces: np.ndarray
-    residual: np.ndarray
-    norms: np.ndarray
-    saturated: bool
-    status: str
-    iterations: int
-    solve_time_us: float
-    needed: float
-
-
-class ThrustAllocator:
-    """Thruster forces f_t (4 x 3, world) with ``B_t(q) f_t = u_e`` within the thrust limit.
-
-    ``B_t`` is the generated thruster map (6 x 12, ``Hrom.thruster_map``), ``u_e`` the desired
-    generalised force. Each thruster is modelled as a force vector of free direction (Husky
-    points its fans by posture manipulation, which this model does not resolve) and magnitude
-    ``|f_i| <= f_max``.
-
-    1. The minimum-norm allocation ``f = B' (B B')^-1 u`` (thrust shared as evenly as the
-       wrench allows) in closed form. If every |f_i| <= f_max it is the answer: exact, and
-       the optimum of the QP below.
-    2. Otherwise a QP on ProxSuite in f and elastic slacks s+, s- >= 0 of the six equalities
-       ``B f + s+ - s- = u``, cost ``|f|^2 / 2 + rho . (s+ + s-)``: an exact (L1) penalty, so
-       the wrench is realised exactly whenever some allocation within the limits realises it
-       (not only the minimum-norm one), and otherwise the closest one is returned, the moment
-       rows weighted 100x (per N m against per N): the attitude is kept before the
-       translation. The 2-norm ball of each thruster is replaced by an outer polytope, the box
-       ``|f_i,k| <= f_max`` (ProxSuite's box constraints) and two supporting planes
-       ``n . f_i <= f_max``, at the direction of the previous step's force and at that of the
-       minimum-norm force; what the QP's solution has outside a ball (a few percent at most,
-       where its direction turned away from both) is scaled back onto it, so the returned
-       forces never exceed the limit, at the cost of a small residual. Warm-started from the
-       previous saturated step.
-
-    The result is marked saturated when the residual exceeds ``tol`` (N, or N m x 10: at a
-    0.1 m lever). (A cheaper fallback that gives up force along its own direction was tried
-    and dropped: in the paper's climb the COM then lags, the MPC answers with more traction,
-    whose moment needs yet more thrust, and the loop runs away.)
-    """
-
-    def __init__(self, f_max: float, tol: float = 1e-3) -> None:
-        if not (np.isfinite(f_max) and f_max > 0):
-            raise ValueError(f"f_max: expected a positive thrust limit in N, got {f_max!r}")
-        self.f_max = float(f_max)
-        self.tol = float(tol)
-        n = 24
-        self._h = np.zeros((n, n))
-        self._h[:12, :12] = np.eye(12)
-        self._h[12:, 12:] = 1e-8 * np.eye(12)
-        rho = np.array([1e2, 1e2, 1e2, 1e4, 1e4, 1e4])
-        self._g = np.concatenate([np.zeros(12), rho, rho])
-        self._a = np.zeros((6, n))
-        self._a[:, 12:18] = np.eye(6)
-        self._a[:, 18:24] = -np.eye(6)
-        self._c = np.zeros((8, n))
-        self._l, self._u = np.full(8, -1e20), np.full(8, self.f_max)
-        self._previous = np.tile([0.0, 0.0, 1.0], (4, 1))  # last step's force directions
-        self._lb = np.concatenate([np.full(12, -self.f_max), np.zeros(12)])
-        self._ub = np.concatenate([np.full(12, self.f_max), np.full(12, 1e20)])
-        self._qp = None
-        self._warm = False
-
-    def solve(self, thruster_map: np.ndarray, u_des: np.ndarray, fast_path: bool = True) -> Allocation:
-        """Thruster forces (4, 3, N, world) for the generalised force ``u_des`` (6, N and N m).
-
-        ``fast_path=False`` skips step 1 (for tests: the QP alone).
-        """
-        t0 = time.perf_counter_ns()
-        b_t = np.asarray(thruster_map, dtype=float)
-        u_des = np.asarray(u_des, dtype=float)
-        if b_t.shape != (6, 12) or u_des.shape != (6,):
-            raise ValueError(f"thruster_map (6, 12) and u_des (6,) expected, got {b_t.shape}, {u_des.shape}")
-        if not (np.isfinite(b_t).all() and np.isfinite(u_des).all()):
-            raise ValueError("thruster_map and u_des: expected finite numbers")
-        f_max = self.f_max
-        need = (b_t.T @ np.linalg.solve(b_t @ b_t.T, u_des)).reshape(4, 3)
-        need_norms = np.sqrt((need * need).sum(axis=1))
-        needed = float(need_norms.max())
-        iterations = 0
-        if fast_path and needed <= f_max:
-            forces, status = need, "min_norm"
-        else:
-            forces, status, iterations = self._qp_solve(b_t, u_des, need, need_norms)
-        norms = np.sqrt((forces * forces).sum(axis=1))
-        over = norms > f_max
-        if over.any():
-            forces[over] *= (f_max / norms[over])[:, None]
-            norms = np.minimum(norms, f_max)
-        big = norms > 1e-6 * f_max
-        self._previous[big] = forces[big] / norms[big, None]
-        residual = u_des - b_t @ forces.ravel()
-        scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # N m -> N at a 0.1 m lever
-        saturated = bool(np.abs(residual * scale).max() > self.tol)
-        return Allocation(
-            forces=forces,
-            residual=residual,
-            norms=norms,
-            saturated=saturated,
-            status=status,
-            iterations=iterations,
-            solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
-            needed=needed,
-        )
-
-    def _qp_solve(self, b_t, u_des, need, need_norms) -> tuple[np.ndarray, str, int]:
-        from proxsuite import proxqp
-
-        self._a[:, :12] = b_t
-        c = self._c
-        c[:] = 0.0
-        for i in range(4):  # supporting planes at the previous and the minimum-norm directions
-            c[2 * i, 3 * i : 3 * i + 3] = self._previous[i]
-            if need_norms[i] > 1e-9:
-                c[2 * i + 1, 3 * i : 3 * i + 3] = need[i] / need_norms[i]
-        qp = self._qp
-        if qp is None:
-            qp = self._qp = proxqp.dense.QP(24, 6, 8, True)
-            st = qp.settings
-            st.eps_abs, st.eps_rel = 1e-9, 0.0
-            st.eps_primal_inf = st.eps_dual_inf = 1e-12  # feasible by construction
-            qp.init(self._h, self._g, self._a, u_des, c, self._l, self._u, self._lb, self._ub)
-        else:
-            qp.update(A=self._a, b=u_des, C=c, update_preconditioner=False)
-        # Warm-started from the previous saturated step it usually takes a few iterations;
-        # after a jump (a gait step) that start can stall, so a short warm attempt is followed,
-        # if needed, by a cold one. (A warm start before any solve crashes ProxSuite 0.8.0.)
-        st = qp.settings
-        iterations = 0
-        if self._warm:
-            st.initial_guess, st.max_iter = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT, 40
-            qp.solve()
-            iterations = int(qp.results.info.iter)
-        if not self._warm or qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            st.initial_guess, st.max_iter = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS, 300
-            qp.solve()
-            iterations += int(qp.results.info.iter)
-        self._warm = True
-        return qp.results.x[:12].reshape(4, 3).copy(), _status_name(qp.results.info.status), iterations
-
-
-def min_norm_allocation(thruster_map: np.ndarray, u_des: np.ndarray) -> np.ndarray:
-    """The unconstrained minimum-norm thruster forces (4, 3, N, world) for ``u_des``: the thrust
-    the task needs, whatever the limit."""
-    f, *_ = np.linalg.lstsq(np.asarray(thruster_map, dtype=float), np.asarray(u_des, dtype=float), rcond=None)
-    return f.reshape(4, 3)
 
 
 # ----------------------------------------------------------------------------- attitude
@@ -511,33 +148,32 @@ def footholds(hips: np.ndarray, y0: float, pitch: float, stride: float, x_cop: f
     return np.column_stack([x, h[:, 1], np.zeros(2)])
 
 
-def stance_extremes(params, pitch: float, stride: float) -> tuple[float, float, float]:
+def stance_extremes(legs: Hrom, pitch: float, stride: float) -> tuple[float, float, float]:
     """(largest |hip angle| (rad), shortest and longest leg (m)) of the stance legs over a step
     with the body in ``pitch`` (rad) and the COM swinging +-stride/2 about the COP
-    (``footholds``, the PAIRS of ``wair.hrom_sim``)."""
-    hips, y0 = params.hip_offsets, params.vlip_height
-    r_sb = rot_y(pitch)  # body to slope frame
-    worst_a, l_min, l_max = 0.0, math.inf, 0.0
-    for pair in ((0, 3), (2, 1)):
-        feet = footholds(hips, y0, pitch, stride, 0.0, pair)
-        for offset in (-0.5 * stride, 0.0, 0.5 * stride):
-            com = np.array([offset, 0.0, y0])
-            d = (feet - com) @ r_sb - hips[list(pair)]  # body frame, foot - hip
-            q = leg_ik(d)
-            worst_a = max(worst_a, float(np.abs(q[:, :2]).max()))
-            l_min, l_max = min(l_min, float(q[:, 2].min())), max(l_max, float(q[:, 2].max()))
-    return worst_a, l_min, l_max
+    (``footholds`` of both ``STANCE_PAIRS``), by the generated leg inverse kinematics of
+    ``legs`` (an ``Hrom`` of the robot's own parameters) with the slope frame as its world."""
+    p = legs.params
+    hips, y0 = p.hip_offsets, p.vlip_height
+    feet = np.empty((4, 3))
+    for pair in STANCE_PAIRS:
+        feet[list(pair)] = footholds(hips, y0, pitch, stride, 0.0, pair)
+    offsets = (-0.5 * stride, 0.0, 0.5 * stride)
+    q = np.array([[offset, 0.0, y0, 0.0, pitch, 0.0] for offset in offsets])  # R_SB = Ry(pitch)
+    q_leg = legs.leg_states_from_footholds(q, np.tile(feet.ravel(), (len(offsets), 1))).reshape(-1, 4, 3)
+    return float(np.abs(q_leg[..., :2]).max()), float(q_leg[..., 2].min()), float(q_leg[..., 2].max())
 
 
 def posture_limits(
-    params, stride: float, angle_margin: float = math.radians(5.0), length_margin: float = 0.01
-):
+    legs: Hrom, stride: float, angle_margin: float = math.radians(5.0), length_margin: float = 0.01
+) -> tuple[float, float]:
     """(lowest, highest) posture pitch (rad) that keeps the stance legs of a step inside the
     hip-angle and leg-length limits with the margins (``stance_extremes``), by bisection.
-    (0, 0) if even the slope-aligned pose does not fit."""
+    (0, 0) if even the slope-aligned pose does not fit. ``legs``: as for ``stance_extremes``."""
+    params = legs.params
 
     def fits(pitch: float) -> bool:
-        a, lo, hi = stance_extremes(params, pitch, stride)
+        a, lo, hi = stance_extremes(legs, pitch, stride)
         return (
             a <= params.hip_angle_max - angle_margin
             and lo >= params.leg_length_min + length_margin
@@ -672,7 +308,7 @@ class HromController:
         self.centroid = np.asarray(params.thruster_offsets, dtype=float).mean(axis=0)
         self.pitch = 0.0  # filtered posture pitch, rad
         if s.posture_pitch_max is None:
-            self.pitch_min, self.pitch_max = posture_limits(params, stride)
+            self.pitch_min, self.pitch_max = posture_limits(Hrom(params, s.emitter), stride)
         else:
             self.pitch_min, self.pitch_max = -float(s.posture_pitch_max), float(s.posture_pitch_max)
 

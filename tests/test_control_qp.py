@@ -1,0 +1,159 @@
+"""ProxSuite once (wair.control.qp): settings, the status vocabulary, warm -> cold retry, the exact rescue."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+
+from wair.control.contact import ForceDistribution, ThrustAllocator
+from wair.control.qp import STATUSES, ProxQp, QpSettings, solve_exact
+
+quadprog = pytest.importorskip("quadprog")
+
+
+def _box_qp(seed: int = 0, n: int = 6):
+    """A strictly convex QP with inequality rows and a box, some of them active at the optimum."""
+    rng = np.random.default_rng(seed)
+    m = rng.normal(size=(n, n))
+    h = m @ m.T + 0.1 * np.eye(n)
+    g = rng.normal(scale=10.0, size=n)
+    c = rng.normal(size=(n, n))
+    return h, g, c, np.full(n, -np.inf), np.ones(n), -np.ones(n), np.ones(n)
+
+
+def _quadprog(h, g, c, u, lb, ub, a=None, b=None):
+    n = len(g)
+    rows = [-c, np.eye(n), -np.eye(n)]
+    rhs = [-u, lb, -ub]
+    meq = 0
+    if a is not None:
+        rows.insert(0, a)
+        rhs.insert(0, b)
+        meq = len(b)
+    return quadprog.solve_qp(h, -g, np.vstack(rows).T, np.concatenate(rhs), meq)[0]
+
+
+def test_statuses_are_one_vocabulary():
+    assert "solved" in STATUSES and "max_iter" in STATUSES
+    assert not any(s.startswith("PROXQP") for s in STATUSES)
+    d = ForceDistribution(0.5).solve(
+        np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0]]), np.array([1.0, 0.0, 20.0]), 0.0
+    )
+    assert d.status == "solved"
+    b = np.hstack([np.eye(6), np.eye(6)])
+    a = ThrustAllocator(20.0).solve(b, np.array([60.0, 0.0, 0.0, 0.0, 0.0, 0.0]), fast_path=False)
+    assert a.status == "solved"
+
+
+def test_solves_and_warm_starts():
+    h, g, c, lo, hi, lb, ub = _box_qp()
+    qp = ProxQp(6, 0, 6, QpSettings(), box=True)
+    qp.init(h, g, None, None, c, lo, hi, lb, ub)
+    assert qp.solve() == "solved" and not qp.exact
+    np.testing.assert_allclose(qp.x, _quadprog(h, g, c, hi, lb, ub), atol=1e-7)
+    first = qp.iterations
+    qp.update(g=g * 1.001)
+    assert qp.solve() == "solved"
+    assert qp.iterations <= first  # warm-started from the previous solution
+
+
+@pytest.mark.parametrize("sparse", [False, True])
+def test_a_failed_warm_solve_is_repeated_cold(sparse):
+    """warm_max_iter too small for the warm attempt: the cold retry (full budget, penalties reset:
+    without the reset it failed too) solves it."""
+    h, g, c, lo, hi, lb, ub = _box_qp(1)
+    if sparse:  # the box as rows
+        qp = ProxQp(6, 0, 12, QpSettings(max_iter=1000, warm_max_iter=1, rescue=False), sparse=True)
+        rows = sps.csc_matrix(np.vstack([c, np.eye(6)]))
+        qp.init(sps.csc_matrix(h), g, None, None, rows, np.concatenate([lo, lb]), np.concatenate([hi, ub]))
+    else:
+        qp = ProxQp(6, 0, 6, QpSettings(max_iter=1000, warm_max_iter=1, rescue=False), box=True)
+        qp.init(h, g, None, None, c, lo, hi, lb, ub)
+    assert qp.solve() == "solved"
+    qp.update(g=-3.0 * g)  # far away: one warm iteration does not get there
+    assert qp.solve() == "solved" and not qp.exact
+    assert qp.iterations > 1
+    np.testing.assert_allclose(qp.x, _quadprog(h, -3.0 * g, c, hi, lb, ub), atol=1e-7)
+
+
+def test_rescue_is_exact_where_proxsuite_gives_up():
+    h, g, c, lo, hi, lb, ub = _box_qp(2)
+    want = _quadprog(h, g, c, hi, lb, ub)
+    off = ProxQp(6, 0, 6, QpSettings(max_iter=1, max_iter_in=1, rescue=False), box=True)
+    off.init(h, g, None, None, c, lo, hi, lb, ub)
+    assert off.solve() == "max_iter"
+    on = ProxQp(6, 0, 6, QpSettings(max_iter=1, max_iter_in=1), box=True)
+    on.init(h, g, None, None, c, lo, hi, lb, ub)
+    assert on.solve() == "solved" and on.exact
+    np.testing.assert_allclose(on.x, want, atol=1e-9)
+    on.update(g=g + 1.0)  # the rescue sees the updated data
+    assert on.solve() == "solved" and on.exact
+    np.testing.assert_allclose(on.x, _quadprog(h, g + 1.0, c, hi, lb, ub), atol=1e-9)
+
+
+def test_rescue_with_equalities_and_sparse_matrices():
+    h, g, c, lo, hi, lb, ub = _box_qp(3)
+    a = np.ones((1, 6))
+    b = np.array([0.5])
+    qp = ProxQp(6, 1, 6, QpSettings(max_iter=1, max_iter_in=1), sparse=True)
+    qp.init(sps.csc_matrix(h), g, sps.csc_matrix(a), b, sps.csc_matrix(c), lo, hi)
+    assert qp.solve() == "solved" and qp.exact
+    np.testing.assert_allclose(
+        qp.x, _quadprog(h, g, c, hi, np.full(6, -1e9), np.full(6, 1e9), a, b), atol=1e-9
+    )
+
+
+def test_solve_exact_reports_infeasible_data():
+    h, g, *_ = _box_qp(4)
+    x, status, _ = solve_exact({"H": h, "g": g, "l_box": np.ones(6), "u_box": -np.ones(6)})
+    assert status == "primal_infeasible"
+    x, status, _ = solve_exact({"H": h, "g": g})  # unconstrained
+    assert status == "solved"
+    np.testing.assert_allclose(x, np.linalg.solve(h, -g), rtol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"extra": {"no_such_setting": 1}}, "no setting"), ({"extra": {"initial_guess": 0}}, "initial_guess"),
+     ({"cold_guess": "hot"}, "cold_guess"), ({"eps_abs": 0.0}, "eps_abs"), ({"extra": [1]}, "dict")],
+)  # fmt: skip
+def test_bad_settings(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        QpSettings(**kwargs)
+
+
+def test_settings_are_frozen():
+    s = QpSettings(extra={"verbose": False})
+    with pytest.raises(TypeError):
+        s.extra["verbose"] = True
+
+
+def test_solution_views_stay_live():
+    """ProxQp keeps one view of ProxSuite's x and z: their storage must not move between solves."""
+    h, g, c, lo, hi, lb, ub = _box_qp(5)
+    qp = ProxQp(6, 0, 6, QpSettings(), box=True)
+    qp.init(h, g, None, None, c, lo, hi, lb, ub)
+    for k in range(4):
+        qp.update(g=g * (1 + k))
+        qp.solve()
+        assert np.shares_memory(qp.x, qp._qp.results.x)
+        np.testing.assert_array_equal(qp.x, qp._qp.results.x)
+    with pytest.raises(RuntimeError, match="rescue"):
+        ProxQp(6, 0, 6, QpSettings(rescue=False), box=True).solve_exact()
+
+
+def test_certificate_rejects_a_wrong_sign():
+    """A multiplier of the wrong sign on a one-sided row is no optimum, whatever ProxSuite says."""
+    for seed in range(50):  # a QP with an active row of C x <= u (lower bound -inf)
+        h, g, c, lo, hi, lb, ub = _box_qp(seed)
+        qp = ProxQp(6, 0, 6, QpSettings(rescue=False), box=True)
+        qp.init(h, g, None, None, c, lo, hi, lb, ub)
+        assert qp.solve() == "solved" and qp._certificate.holds()
+        z = qp._qp.results.z  # the same storage the certificate reads
+        active = int(np.argmax(z[:6]))
+        if z[active] > 1e-3:
+            break
+    assert z[active] > 1e-3
+    z[active] = -z[active]
+    assert not qp._certificate.holds()
