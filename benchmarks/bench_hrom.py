@@ -26,7 +26,7 @@ import numpy as np
 from _report import RESULTS, cpu
 
 import wair
-from wair.control.hrom import ForceDistribution, ThrustAllocator
+from wair.control.contact import ForceDistribution, ThrustAllocator
 from wair.geometry import rotation_zyx, slope_rotation
 from wair.sim.hrom import closed_loop, run_hrom
 from wair.sim.plant import HromPlant

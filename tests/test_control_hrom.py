@@ -7,6 +7,7 @@ import threading
 
 import numpy as np
 import pytest
+from reference import leg_ik
 
 import wair
 from wair.control import contact, hrom
@@ -26,7 +27,7 @@ def _extremes_by_numpy_ik(params, pitch: float, stride: float):
         feet = hrom.footholds(hips, y0, pitch, stride, 0.0, pair)
         for offset in (-0.5 * stride, 0.0, 0.5 * stride):
             d = (feet - [offset, 0.0, y0]) @ rot_y(pitch) - hips[list(pair)]
-            q = hrom.leg_ik(d)
+            q = leg_ik(d)
             worst_a = max(worst_a, float(np.abs(q[:, :2]).max()))
             l_min, l_max = min(l_min, float(q[:, 2].min())), max(l_max, float(q[:, 2].max()))
     return worst_a, l_min, l_max
@@ -47,11 +48,6 @@ def test_posture_limits_keep_the_legs_inside_their_limits(legs):
         a, l_min, l_max = hrom.stance_extremes(legs, pitch, 0.2)
         assert a <= p.hip_angle_max - math.radians(5.0) + 1e-9
         assert p.leg_length_min + 0.01 - 1e-9 <= l_min and l_max <= p.leg_length_max - 0.01 + 1e-9
-
-
-def test_old_import_paths_still_work():
-    for name in ("ForceDistribution", "ThrustAllocator", "min_norm_allocation", "Distribution", "Allocation"):
-        assert getattr(hrom, name) is getattr(contact, name)
 
 
 FEET = np.array([[0.12, 0.0, 0.0], [-0.1, 0.0, 0.0]])

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import leg_ik
 
 import wair
-from wair.control.hrom import ForceDistribution, ThrustAllocator, min_norm_allocation
+from wair.control.contact import ForceDistribution, ThrustAllocator, min_norm_allocation
 from wair.geometry import cone_margin, euler_zyx, rotation_log, rotation_zyx, slope_rotation
 from wair.sim.plant import HromPlant
 from wair.sim.scenario import Scenario
@@ -57,13 +58,6 @@ def test_rotation_helpers_invert_each_other() -> None:
 # ----------------------------------------------------------------------------- legs
 
 
-def _leg_ik(d: np.ndarray) -> np.ndarray:
-    """[phi, gamma, l] with Ry(phi) Rx(gamma) [0, 0, -l] = d, by hand: the foot is
-    [-l cos(gamma) sin(phi), l sin(gamma), -l cos(gamma) cos(phi)] from the hip (body frame)."""
-    length = np.linalg.norm(d, axis=-1)
-    return np.stack([np.arctan2(-d[..., 0], -d[..., 2]), np.arcsin(d[..., 1] / length), length], axis=-1)
-
-
 def test_generated_leg_ik_inverts_the_generated_foot_kinematics() -> None:
     """``leg_states_from_footholds`` of the generated eq. 3 feet gives back the legs (|angles| <
     60 deg), to 1e-12, and agrees with the inverse written by hand."""
@@ -80,7 +74,7 @@ def test_generated_leg_ik_inverts_the_generated_foot_kinematics() -> None:
     np.testing.assert_allclose(back, legs, atol=1e-12)
     for k in range(0, n, 10):
         d = (feet[k] - q[k, :3]) @ rotation_zyx(q[k, 3:]) - P.hip_offsets
-        np.testing.assert_allclose(_leg_ik(d), legs[k], atol=1e-12)
+        np.testing.assert_allclose(leg_ik(d), legs[k], atol=1e-12)
 
 
 @pytest.mark.parametrize("slope_deg", [0.0, 40.0, 90.0])
@@ -99,7 +93,7 @@ def test_plant_leg_states_reach_the_footholds(slope_deg: float) -> None:
         np.testing.assert_allclose(plant.model.foot_positions(q_d), feet, atol=1e-12)
         np.testing.assert_allclose(plant.body_rotation(x), r_wb, atol=1e-12)
         d = (feet - x[:3]) @ r_wb - P.hip_offsets
-        np.testing.assert_allclose(plant.leg_states(x, feet), _leg_ik(d), atol=1e-12)
+        np.testing.assert_allclose(plant.leg_states(x, feet), leg_ik(d), atol=1e-12)
 
 
 # ----------------------------------------------------------------------------- plant
@@ -418,15 +412,6 @@ def test_a_hrom_run_that_diverges_along_the_slope_ends() -> None:
     s = run_hrom(Scenario(mu=0.05, dt=0.05, discretisation="zoh", duration=20.0), compare_vlip=False).summary
     assert time.perf_counter() - t0 < 10.0
     assert not s["success"] and not s["completed"] and s["checks"]["divergence"]["violation_steps"] == 1
-
-
-def test_hrom_settings_cannot_disagree_on_the_tracking_bound() -> None:
-    from wair.control.hrom import HromSettings
-    from wair.sim.hrom import closed_loop
-
-    with pytest.raises(ValueError, match="tracking_bound"):
-        closed_loop(Scenario(duration=0.05), HromSettings(tracking_bound=0.1))
-    assert closed_loop(Scenario(duration=0.05, tracking_bound=0.1), HromSettings(tracking_bound=0.1)).log
 
 
 def test_write_hrom_run_writes_the_outputs(tmp_path) -> None:

@@ -179,6 +179,8 @@ def test_paper_normal_force_sits_on_lambda_min(run):
     quiet = np.abs(log["t"] - sc.t_step) > 0.5
     np.testing.assert_allclose(log["lambda_y"][quiet], sc.lambda_min, atol=1e-7)
     assert log["lambda_y"].max() > 2 * sc.lambda_min
+    above = log["lambda_y"] > sc.lambda_min + 1e-6  # the README's numbers: 23 rows, up to 30.2 N
+    assert above.sum() == 23 and abs(log["lambda_y"].max() - 30.2) < 0.05
 
 
 def test_slope_changes_only_the_thrust():
@@ -370,3 +372,12 @@ def test_import_wair_is_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "5"
+
+
+def test_ground_force_leaves_a_moment_about_the_com(run):
+    """Eq. 11 balances the point mass, not a rigid body: the ground force at the COP has a moment
+    about the COM, (x_cop - x) lambda_y - y0 lambda_x (N m, about the slope's lateral axis), which
+    the HROM's fans must cancel; on the paper's run it reaches 9.0 N m."""
+    log, y0 = run.log, run.scenario.husky_params().vlip_height
+    moment = (log["x_cop"] - log["x"]) * log["lambda_y"] - y0 * log["lambda_x"]
+    assert 8.9 < np.abs(moment).max() < 9.1

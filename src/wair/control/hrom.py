@@ -2,14 +2,12 @@
 
 Everything below the VLIP MPC (``wair.Mpc``) in the stack of ``wair.sim.hrom``:
 
-1. ``leg_ik``: the inverse of the leg kinematics of eq. 3 written in NumPy (the controller
-   itself uses the generated ``Hrom.leg_states_from_footholds``);
-2. ``wair.control.contact``: the foot forces (``ForceDistribution``) and thruster forces
+1. ``wair.control.contact``: the foot forces (``ForceDistribution``) and thruster forces
    (``ThrustAllocator``) that realise the MPC's wrench;
-3. ``AttitudeLaw``: a PD on SO(3) to a target attitude, and ``posture_pitch`` /
+2. ``AttitudeLaw``: a PD on SO(3) to a target attitude, and ``posture_pitch`` /
    ``footholds`` / ``posture_limits``: the target (thrust vectoring by posture) and the leg
    geometry that bounds it;
-4. ``HromController``: 2-3 put together under the MPC, one call per MPC step.
+3. ``HromController``: 1-2 put together under the MPC, one call per MPC step.
 
 Frames (SI units, radians; rotations from ``wair.geometry``):
 
@@ -32,35 +30,10 @@ import numpy as np
 
 from ..dynamics.hrom import Hrom
 from ..geometry import cross, moment, rot_y, rotation_log, slope_rotation
-from .contact import (
-    Allocation,
-    Distribution,
-    ForceDistribution,
-    ThrustAllocator,
-    min_norm_allocation,  # noqa: F401 (the package's older import path)
-)
+from .contact import Allocation, Distribution, ForceDistribution, ThrustAllocator
 
 #: The stance pairs of the diagonal gait (leg indices FR, HR, FL, HL = 0-3): FR+HL, FL+HR.
 STANCE_PAIRS = ((0, 3), (2, 1))
-
-# ----------------------------------------------------------------------------- legs
-
-
-def leg_ik(d: np.ndarray) -> np.ndarray:
-    """[phi, gamma, l] with ``Ry(phi) Rx(gamma) [0, 0, -l] = d`` (eq. 3 solved for the leg).
-
-    ``d`` (m) is the foot relative to the hip, in the body frame: ``d = R_B' (p_f - p_B) - l_h``.
-    Since ``Ry(phi) Rx(gamma) [0, 0, -l] = [-l cos(gamma) sin(phi), l sin(gamma),
-    -l cos(gamma) cos(phi)]``: ``l = |d|``, ``gamma = asin(d_y / l)`` in [-pi/2, pi/2] and
-    ``phi = atan2(-d_x, -d_z)`` in (-pi, pi]; unique except for d along the body y axis. Takes
-    (3,) or (N, 3); returns (3,) or (N, 3), rad and m.
-    """
-    d = np.asarray(d, dtype=float)
-    length = np.linalg.norm(d, axis=-1)
-    gamma = np.arcsin(np.clip(d[..., 1] / np.where(length > 0, length, 1.0), -1.0, 1.0))
-    phi = np.arctan2(-d[..., 0], -d[..., 2])
-    return np.stack([phi, gamma, length], axis=-1)
-
 
 # ----------------------------------------------------------------------------- attitude
 
@@ -225,7 +198,6 @@ class HromSettings:
     foot_force_min: float = 0.0  # N, least normal force of a stance foot
     swing_height: float = 0.05  # m, swing-foot lift (drawing and leg limits only)
     attitude_bound: float = math.radians(15.0)  # rad, |attitude - target| beyond it: "attitude"
-    tracking_bound: float = 0.05  # m, |COM - reference| along the slope beyond it: "tracking"
     offset_bound: float = 0.03  # m, |normal height - y0| or |lateral| beyond it: "tracking"
     divergence_attitude: float = math.radians(60.0)  # rad: the run stops, the body is lost
     divergence_offset: float = 0.5  # m: the run stops

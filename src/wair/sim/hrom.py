@@ -289,12 +289,6 @@ def closed_loop(
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario: expected a wair.Scenario, got {type(scenario).__name__}")
     settings = HromSettings() if settings is None else settings
-    if settings.tracking_bound != scenario.tracking_bound:
-        raise ValueError(
-            "tracking_bound: the COM's bound along the slope is Scenario.tracking_bound "
-            f"({scenario.tracking_bound} m) for every plant; got HromSettings.tracking_bound = "
-            f"{settings.tracking_bound} m"
-        )
     loop = _Loop(scenario, settings)
     t_wall = time.perf_counter()
     n = scenario.steps
