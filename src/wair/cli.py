@@ -4,17 +4,23 @@
 [--discretisation euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom] [--no-figures]
 [--out DIR]`` writes into DIR (default ``out/sim``):
 
-- ``log.csv``: one row per MPC step, the columns of ``wair.vlip_sim.LOG_COLUMNS``: t (s); the
+- ``log.csv``: one row per MPC step, the columns of ``wair.sim.schema.LOG_COLUMNS``: t (s); the
   state x (m), xdot (m/s) at the sample; the reference x_ref, xdot_ref; the COP x_cop (m); the
   applied ground reaction lambda_x, lambda_y (N) and thrust F_x, F_y (N, eq. 10), slope frame;
   xddot (m/s^2, eq. 12); solve_us (the whole MPC step, us), iterations, status ("solved" or
   why not), fallback ("", "plan" or "hold"), relinearised (0/1).
-- ``summary.json``: the inputs and the run's figures (see ``wair.vlip_sim.summarise``).
-- the figures of ``wair.plots.FIGURES`` (Figs. 3-8 of the paper and an animated GIF).
+- ``summary.json``: the inputs and the run's figures and its verdict, ``success`` and ``failure``
+  (see ``wair.sim.summary``).
+- the figures of ``wair.report.vlip_figures.FIGURES`` (Figs. 3-8 of the paper and an animated GIF).
 
 ``wair sweep --slopes 0:90:10 [--mu MU ...] [--jobs N] [...]`` runs the scenario at each slope
 (and each mu) in parallel processes and writes ``sweep.csv``, ``sweep.json`` and ``sweep.png``
 into DIR (default ``out/sweep``).
+
+``wair design [--slopes 0:90:5] [--mu 0.3 0.5 1.0] [--deflection 0 20 45 180] [--stance pair|four]
+[--max-thrust N] [--lambda-min N] [--roll]`` writes the least thrust a climb needs
+(``wair.statics``) per slope, mu and fan deflection (degrees) as ``design.csv``, ``design.json``
+and ``design.png`` into DIR (default ``out/design``; ``wair.report.design``).
 
 Bad input (a slope outside [0, 90], mu <= 0, horizon < 1, dt <= 0, a duration shorter than dt,
 an output folder that cannot be written, ...) prints one line on stderr and exits with status
@@ -24,11 +30,9 @@ complete, and files in DIR that wair did not write stay. Results reach disk what
 stdout (closed pipe, full disk). Exit status: 0 success, 1 a failed run, 2 bad input, 128 + N on
 signal N (130 Ctrl-C, 143 SIGTERM). A progress bar (tqdm) is drawn on stderr when it is a terminal.
 
-``--plant hrom`` hands the same scenario to ``wair.hrom_sim.simulate_hrom(scenario, out_dir,
-progress)`` (``out_dir``: the temporary folder to write into; ``progress(done, total)`` or
-None), and ``wair sweep --plant hrom`` to ``wair.hrom_sim.sweep_hrom(scenarios, out_dir,
-progress)``, which returns one summary per scenario (then the table and plot are written here)
-or None (it wrote its outputs itself).
+``--plant hrom`` runs the same scenario on the HROM (``wair.sim.hrom.run_hrom``) and writes its
+outputs (``wair.report.outputs``); ``wair sweep`` runs every cell through ``wair.sim.sweep.run_sweep``.
+This module only parses, reports progress and maps outcomes to exit statuses.
 """
 
 from __future__ import annotations
@@ -142,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
-    sub = parser.add_subparsers(dest="command", metavar="{simulate,sweep}")
+    sub = parser.add_subparsers(dest="command", metavar="{simulate,sweep,design}")
     ps = sub.add_parser("simulate", help="run one climb, write its log, summary and figures")
     ps.add_argument("--slope", type=float, default=d.slope_deg, help="slope angle, degrees in [0, 90]")
     ps.add_argument("--mu", type=float, default=d.mu, help=f"friction coefficient in (0, {MU_MAX:g}]")
@@ -163,7 +167,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs", type=_positive_int, default=None, help="parallel processes (default: all cores)"
     )
     pw.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
+    _add_design_parser(sub)
     return parser
+
+
+def _add_design_parser(sub) -> None:
+    pd = sub.add_parser("design", help="the least thrust a climb needs across slopes: a table and a chart")
+    pd.add_argument("--slopes", default="0:90:5", help="START:STOP:STEP (stop included) or a,b,c; degrees")
+    pd.add_argument("--mu", type=float, nargs="+", default=[0.3, 0.5, 1.0], help="friction coefficients, > 0")
+    pd.add_argument(
+        "--deflection", type=float, nargs="+", default=[0.0, 20.0, 45.0, 180.0],
+        help="fan models: deflection half-angles about the fans' axes, degrees in [0, 180] (180: free)",
+    )  # fmt: skip
+    pd.add_argument("--stance", choices=("pair", "four"), default="pair", help="FR+HL, or all four feet")
+    pd.add_argument("--max-thrust", type=float, default=None, help="T_max per fan, N (default husky.toml's)")
+    pd.add_argument("--lambda-min", type=float, default=None, help="least normal force a foot, N (2.5)")
+    pd.add_argument("--roll", action="store_true", help="search the body's roll too (about 6 times slower)")
+    pd.add_argument("--out", default="out/design", help="output folder (default out/design)")
 
 
 def _hrom(run) -> str:
@@ -275,6 +295,51 @@ def cmd_sweep(args) -> int:
     return _report(out.path, time.perf_counter() - t0)
 
 
+def _design_numbers(args) -> None:
+    """Refuse (UsageError, one line) a design argument out of its range, before anything runs."""
+    import math
+
+    for option, values, ok, expected in (
+        ("--mu", args.mu, lambda v: v > 0, "friction coefficients > 0"),
+        ("--deflection", args.deflection, lambda v: 0 <= v <= 180, "angles in [0, 180] degrees"),
+        ("--max-thrust", [args.max_thrust], lambda v: v is None or v > 0, "a thrust > 0 per fan, N"),
+        ("--lambda-min", [args.lambda_min], lambda v: v is None or v >= 0, "a normal force >= 0, N"),
+    ):
+        for v in values:
+            if not ((v is None or math.isfinite(v)) and ok(v)):
+                raise UsageError(f"{option}: expected {expected}, got {v:g}")
+
+
+def cmd_design(args) -> int:
+    from .report import design
+    from .sim.sweep import parse_slopes
+    from .statics import StaticsSettings
+
+    try:
+        slopes = parse_slopes(args.slopes)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    _design_numbers(args)
+    settings = StaticsSettings(roll=None if args.roll else 0.0)
+    if args.lambda_min is not None:
+        settings = StaticsSettings(lambda_min=args.lambda_min, roll=settings.roll)
+    cases = len(slopes) * len(args.mu) * len(args.deflection)
+    out = OutputDir(args.out)
+    t0 = time.perf_counter()
+    with out as tmp:
+        results = design.design_cases(
+            slopes, args.mu, args.deflection, args.stance, max_thrust=args.max_thrust, settings=settings,
+            progress=Progress(f"design {cases} cases"),
+        )  # fmt: skip
+        t_cases = time.perf_counter() - t0
+        title = f"The least thrust a climb needs: {args.stance} stance, {results[0].max_thrust:g} N a fan"
+        design.write_design(results, tmp, settings, title + (", roll searched" if args.roll else ""))
+        print(design.format_summary([design.design_row(r) for r in results]))
+        print(f"{cases} cases in {t_cases:.1f} s")
+        out.commit()
+    return _report(out.path, time.perf_counter() - t0)
+
+
 class _Interrupted(BaseException):
     """SIGINT, SIGTERM or SIGHUP, raised in the main thread so the output folder is cleaned up."""
 
@@ -366,7 +431,7 @@ def _run(argv: list[str] | None) -> int:
         prog = f"wair {args.command}"
         if extra:
             raise UsageError(f"unrecognized arguments: {' '.join(extra)}")
-        return cmd_simulate(args) if args.command == "simulate" else cmd_sweep(args)
+        return {"simulate": cmd_simulate, "sweep": cmd_sweep, "design": cmd_design}[args.command](args)
     except (UsageError, OutputFolderError) as err:
         _error(f"{getattr(err, 'prog', None) or prog}: error: {err}")
         return EXIT_USAGE
