@@ -37,6 +37,7 @@ bench: $(VENV)/dev
 	$(PY) benchmarks/bench_dynamics.py
 	$(PY) benchmarks/bench_mpc.py
 	$(PY) benchmarks/bench_hrom.py
+	$(PY) benchmarks/bench_linearise.py
 
 # Regenerate generated/ from models/ (deterministic), then rebuild the extension.
 codegen: $(VENV)/dev

@@ -19,6 +19,12 @@ PREFIX = "wair_casadi"
 IMPL = f"{PREFIX}_impl"
 
 _UNARY = {sp.sin: cs.sin, sp.cos: cs.cos, sp.tan: cs.tan, sp.exp: cs.exp, sp.log: cs.log, sp.asin: cs.asin}
+_RELATIONAL = {
+    sp.GreaterThan: lambda a, b: a >= b,
+    sp.StrictGreaterThan: lambda a, b: a > b,
+    sp.LessThan: lambda a, b: a <= b,
+    sp.StrictLessThan: lambda a, b: a < b,
+}
 
 
 class _Converter:
@@ -56,6 +62,12 @@ class _Converter:
             out = _UNARY[e.func](self(e.args[0]))
         elif e.func == sp.atan2:
             out = cs.atan2(self(e.args[0]), self(e.args[1]))
+        elif e.func in _RELATIONAL:
+            out = _RELATIONAL[e.func](self(e.lhs), self(e.rhs))
+        elif isinstance(e, sp.Piecewise) and e.args[-1].cond == sp.true:
+            out = self(e.args[-1].expr)  # branches of a parameter's sign (models.fans): if_else
+            for branch in reversed(e.args[:-1]):
+                out = cs.if_else(self(branch.cond), self(branch.expr), out)
         else:
             raise TypeError(f"no CasADi conversion for {e.func.__name__} in {e}")
         self.memo[e] = out

@@ -28,6 +28,15 @@ class _Printer(C99CodePrinter):
             return f"1.0/{self.parenthesize(base, 100)}"
         return super()._print_Pow(expr)
 
+    def _print_Piecewise(self, expr: sp.Piecewise) -> str:
+        """One-line nested ternaries (SymPy's span lines); the last branch must be unconditional."""
+        if expr.args[-1].cond != sp.true:
+            raise ValueError(f"Piecewise without an unconditional last branch: {expr}")
+        out = self._print(expr.args[-1].expr)
+        for branch in reversed(expr.args[:-1]):
+            out = f"(({self._print(branch.cond)}) ? ({self._print(branch.expr)}) : ({out}))"
+        return out
+
 
 def _body(fn: Function) -> tuple[str, int]:
     """Straight-line C for ``fn`` and its operation count after CSE."""

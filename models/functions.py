@@ -12,7 +12,9 @@ from functools import cache
 
 import sympy as sp
 
+from .fans import FanEquations
 from .hrom import HromEquations
+from .linearisation import HromLinearisation
 from .parameters import Params
 from .vlip import VlipEquations
 
@@ -65,6 +67,83 @@ def _out(name: str, value: sp.Matrix | sp.Expr, doc: str, shape: tuple[int, ...]
     else:
         exprs, shape = (sp.sympify(value),), ()
     return Output(name, tuple(shape), exprs, doc)
+
+
+def _fan_functions(h: HromEquations, q: Argument, p: Argument) -> tuple[Function, ...]:
+    """The fans (``models.fans``) and the HROM on footholds with fan thrusts (``models.linearisation``)."""
+    fans = FanEquations(h)
+    lin = HromLinearisation(h, fans)
+    t = _arg(
+        "t_fan",
+        fans.thrust,
+        "fan thrusts t_i (N), each in its fan's frame (z along its axis), FR, HR, FL, HL",
+    )
+    feet = _arg("feet", h.feet, "foothold positions (m, world), FR, HR, FL, HL")
+    x = _arg("x", lin.state, "[q (6), v (6)]: p_B (m, world), roll, pitch, yaw (rad), their rates")
+    u = _arg("u", lin.input, "[lambda (12, N, world, FR, HR, FL, HL), t_fan (12, N, fan frames)]")
+    wrench, u_e = fans.wrench, fans.generalized_force
+    a, b, c = lin.linearisation
+    return (
+        Function(
+            "fan_rotations",
+            "Fan frames R_B R_a,i, fan to world (thruster_axes unit, as HuskyParams stores them).",
+            (q, p),
+            (
+                _out(
+                    "R_f",
+                    fans.rotations,
+                    "4x3x3, leg-major: columns of R_f[i] = fan i's x, y, axis (world)",
+                    (4, 3, 3),
+                ),
+            ),
+        ),
+        Function(
+            "fan_wrench",
+            "Force and moment about the COM of the fan thrusts acting at the thrusters of eq. 4.",
+            (q, t, p),
+            (_out("w", wrench, "6, [force (N), moment about the COM (N m)], world"),),
+        ),
+        Function(
+            "fan_wrench_jacobians",
+            "Jacobians of fan_wrench with respect to q and t_fan.",
+            (q, t, p),
+            (
+                _out("dw_dq", wrench.jacobian(h.q), "6x6, d w / d q (N and N m per m and rad)"),
+                _out("dw_dt", wrench.jacobian(fans.thrust), "6x12, d w / d t_fan (N and N m per N)"),
+            ),
+        ),
+        Function(
+            "fan_generalized_force",
+            "Generalised force u_e of eq. 7 of the fan thrusts.",
+            (q, t, p),
+            (_out("u_e", u_e, "6, N and N m"),),
+        ),
+        Function(
+            "fan_generalized_force_jacobians",
+            "Jacobians of fan_generalized_force with respect to q and t_fan.",
+            (q, t, p),
+            (
+                _out("du_dq", u_e.jacobian(h.q), "6x6, d u_e / d q"),
+                _out("du_dt", u_e.jacobian(fans.thrust), "6x12, d u_e / d t_fan"),
+            ),
+        ),
+        Function(
+            "foothold_state_derivative",
+            "xdot = [v, vdot] on footholds, foot forces and fan thrusts, eq. 8.",
+            (x, u, feet, p),
+            (_out("xdot", lin.state_derivative, "12, [v, vdot]"),),
+        ),
+        Function(
+            "foothold_linearise",
+            "Linearisation xdot ~ A x + B u + c of foothold_state_derivative, exact at the point.",
+            (x, u, feet, p),
+            (
+                _out("A", a, "12x12, d xdot / d x"),
+                _out("B", b, "12x24, d xdot / d u"),
+                _out("c", c, "12, xdot - A x - B u"),
+            ),
+        ),
+    )
 
 
 @cache
@@ -185,6 +264,7 @@ def all_functions() -> tuple[Function, ...]:
             ),
             (_out("xdot", h.state_derivative, "36"),),
         ),
+        *_fan_functions(h, q, p),
         Function(
             "vlip_com_accel",
             "Nonlinear VLIP COM acceleration, eq. 12.",

@@ -20,7 +20,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDepre
 SETTINGS = settings(
     max_examples=60, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow]
 )
-PER_METHOD = settings(SETTINGS, max_examples=20)  # x 23 methods
+PER_METHOD = settings(SETTINGS, max_examples=20)  # x 33 methods
 HROM, VLIP = wair.Hrom(), wair.Vlip()
 HROM_CASADI = wair.Hrom(emitter="casadi")
 NUMERIC = wair.numeric.NumericHrom()
@@ -43,9 +43,19 @@ METHODS = {
     (HROM, "state_derivative"): (36, 18, 12),
     (HROM, "leg_states_from_footholds"): (6, 12),
     (HROM, "foothold_dynamics"): (6, 6, 12, 12, 12),
+    (HROM, "fan_rotations"): (6,),
+    (HROM, "fan_wrench"): (6, 12),
+    (HROM, "fan_wrench_jacobians"): (6, 12),
+    (HROM, "fan_generalized_force"): (6, 12),
+    (HROM, "fan_generalized_force_jacobians"): (6, 12),
+    (HROM, "foothold_state_derivative"): (12, 24, 12),
+    (HROM, "linearise"): (12, 24, 12),
+    (HROM_CASADI, "linearise"): (12, 24, 12),
     (NUMERIC, "mass_matrix_and_bias"): (6, 6),
     (NUMERIC, "forward_dynamics"): (6, 6, 6, 12, 12),
     (NUMERIC, "leg_states_from_footholds"): (6, 12),
+    (NUMERIC, "fan_wrench"): (6, 12),
+    (NUMERIC, "linearise"): (12, 24, 12),
     (VLIP, "com_accel"): (2, 2, 1),
     (VLIP, "state_derivative"): (2, 2, 1),
     (VLIP, "thrust"): (2, 2, 1, 1),
@@ -290,3 +300,14 @@ def test_discretise_gives_finite_matrices_or_refuses_dt(dt, method, lam_y) -> No
     assert not isinstance(dt, bool | np.bool_ | str | complex | np.ndarray) and dt is not None
     assert float(dt) > 0
     assert all(np.isfinite(m).all() for m in out)
+
+
+def test_numeric_reads_a_fortran_ordered_batch_as_its_c_ordered_copy() -> None:
+    """NumericHrom kept a Fortran-ordered batch in that order, and NumPy's products over it round
+    differently: ``linearise``'s c differed from that of the C-ordered copy in the last bit (found
+    by the property test above). Every argument is now read as a C-ordered float64 copy."""
+    x = np.zeros((3, 12))
+    x[0, [3, 4, 11]] = 1.0
+    u, feet = np.zeros((3, 24)), np.zeros((3, 12))
+    for got, expected in zip(NUMERIC.linearise(np.asfortranarray(x), u, feet), NUMERIC.linearise(x, u, feet)):
+        np.testing.assert_array_equal(got, expected)

@@ -19,16 +19,21 @@ ROOT = Path(__file__).resolve().parent.parent
 GENERATED = ROOT / "generated"
 
 
-def _codegen(out: Path, hash_seed: str = "0") -> None:
+def _run_all(commands: list[tuple[list[str], dict | None]]) -> None:
+    """Run the commands at the same time (the machine's cores, not one after the other); raise
+    if one fails, with its output."""
+    procs = [
+        subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for cmd, env in commands
+    ]
+    outputs = [proc.communicate()[0] for proc in procs]
+    for (cmd, _), proc, output in zip(commands, procs, outputs, strict=True):
+        assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{output}"
+
+
+def _codegen(out: Path, hash_seed: str = "0") -> tuple[list[str], dict]:
     """``python -m codegen --out out`` with the given PYTHONHASHSEED (``make codegen`` uses 0)."""
-    env = dict(os.environ, PYTHONHASHSEED=hash_seed)
-    subprocess.run(
-        [sys.executable, "-m", "codegen", "--out", str(out)],
-        cwd=ROOT,
-        env=env,
-        check=True,
-        capture_output=True,
-    )
+    return [sys.executable, "-m", "codegen", "--out", str(out)], dict(os.environ, PYTHONHASHSEED=hash_seed)
 
 
 def _tree(folder: Path) -> dict[str, str]:
@@ -36,10 +41,16 @@ def _tree(folder: Path) -> dict[str, str]:
 
 
 @pytest.fixture(scope="module")
-def fresh(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("generated")
-    _codegen(out)
-    return out
+def generated_twice(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """What `python -m codegen` writes with PYTHONHASHSEED 0 and 12345, run side by side."""
+    out, other = tmp_path_factory.mktemp("generated"), tmp_path_factory.mktemp("generated_12345")
+    _run_all([_codegen(out), _codegen(other, hash_seed="12345")])
+    return out, other
+
+
+@pytest.fixture(scope="module")
+def fresh(generated_twice: tuple[Path, Path]) -> Path:
+    return generated_twice[0]
 
 
 def test_committed_generated_code_is_fresh(fresh: Path) -> None:
@@ -60,9 +71,8 @@ def test_committed_generated_code_is_fresh(fresh: Path) -> None:
     assert not diffs, "generated/ is stale, run `make codegen`:\n" + "\n".join(diffs[:200])
 
 
-def test_codegen_is_byte_identical_across_runs_and_hash_seeds(fresh: Path, tmp_path: Path) -> None:
-    _codegen(tmp_path, hash_seed="12345")
-    assert _tree(tmp_path) == _tree(fresh)
+def test_codegen_is_byte_identical_across_runs_and_hash_seeds(generated_twice: tuple[Path, Path]) -> None:
+    assert _tree(generated_twice[1]) == _tree(generated_twice[0])
 
 
 def test_every_generated_file_has_a_banner() -> None:
@@ -81,47 +91,38 @@ def test_manifest_lists_every_compiled_function() -> None:
         assert set(f["ops"]) == {"sympy", "casadi"} and all(n > 0 for n in f["ops"].values())
 
 
+@pytest.fixture(scope="module")
+def c_objects(tmp_path_factory: pytest.TempPathFactory) -> list[str]:
+    """Every generated .c compiled alone, strictly (-std=c99 -Wall -Werror -pedantic), side by side:
+    objects that a C or a C++ program can link."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    folder = tmp_path_factory.mktemp("objects")
+    flags = ["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-pedantic", "-I", str(GENERATED), "-c"]
+    sources = sorted(GENERATED.rglob("*.c"))
+    objects = [str(folder / (src.stem + ".o")) for src in sources]
+    env = {"PATH": os.environ["PATH"]}
+    _run_all([([*flags, str(src), "-o", obj], env) for src, obj in zip(sources, objects, strict=True)])
+    return objects
+
+
 @pytest.mark.parametrize("compiler", ["gcc", "g++"])
-def test_generated_c_compiles_and_links_alone(compiler: str, tmp_path: Path) -> None:
+def test_generated_c_compiles_and_links_alone(compiler: str, c_objects: list[str], tmp_path: Path) -> None:
     """The C depends only on the C standard library (-lm): no Python, NumPy or CasADi headers.
 
-    Compiled strictly (-Wall -Werror -pedantic) as C99 and, with g++, as C++17: a robot's C or
-    C++ controller can link it. Its output equals the Python API to 1e-14 relative.
+    Compiled strictly (-Wall -Werror -pedantic) as C99 and linked from a caller compiled as C99 or,
+    with g++, as C++17 through the headers' extern "C": a robot's C or C++ controller can link it.
+    Its output equals the Python API to 1e-14 relative.
     """
     if shutil.which(compiler) is None:
         pytest.skip(f"{compiler} not installed")
     exe = tmp_path / "standalone"
     if compiler == "gcc":
-        cmd = ["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-pedantic"]
-        objs = []
-        sources = [ROOT / "tests/c/standalone.c", *sorted((GENERATED).rglob("*.c"))]
+        cmd = ["gcc", "-std=c99", "-O2", "-Wall", "-Werror", "-pedantic", "-x", "c"]
     else:
-        # C sources compiled as C, the caller as C++ through the headers' extern "C".
-        objs = []
-        for src in sorted(GENERATED.rglob("*.c")):
-            obj = tmp_path / (src.stem + ".o")
-            subprocess.run(
-                [
-                    "gcc",
-                    "-std=c99",
-                    "-O2",
-                    "-Wall",
-                    "-Werror",
-                    "-c",
-                    str(src),
-                    "-I",
-                    str(GENERATED),
-                    "-o",
-                    str(obj),
-                ],
-                check=True,
-                capture_output=True,
-                text=True,
-            )
-            objs.append(str(obj))
         cmd = ["g++", "-std=c++17", "-O2", "-Wall", "-Werror", "-pedantic", "-x", "c++"]
-        sources = [ROOT / "tests/c/standalone.c"]
-    build = [*cmd, *map(str, sources), "-I", str(GENERATED), "-x", "none", *objs, "-lm", "-o", str(exe)]
+    caller = str(ROOT / "tests/c/standalone.c")
+    build = [*cmd, caller, "-I", str(GENERATED), "-x", "none", *c_objects, "-lm", "-o", str(exe)]
     res = subprocess.run(build, capture_output=True, text=True, env={"PATH": os.environ["PATH"]})
     assert res.returncode == 0, res.stderr
     rng = np.random.default_rng(3)

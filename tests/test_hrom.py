@@ -72,6 +72,9 @@ def random_states(rng: np.random.Generator, n: int = N_STATES) -> dict[str, np.n
     s["w"] = np.column_stack([rng.normal(0, 20, (n, 3)), rng.normal(0, 2, (n, 3))])
     s["x"] = np.concatenate([q, legs, v, s["qdot_L"]], axis=1)
     s["u"] = np.concatenate([s["u_e"], s["u_L"]], axis=1)
+    s["t_fan"] = rng.normal(0, 10, (n, 12))  # fan thrusts, N, fan frames
+    s["x12"] = np.concatenate([q, v], axis=1)  # the state of Hrom.linearise
+    s["u24"] = np.concatenate([s["lam"], s["t_fan"]], axis=1)  # its input
     return s
 
 
@@ -126,9 +129,20 @@ METHODS = {
     "state_derivative": ("x", "u", "lam"),
     "leg_states_from_footholds": ("q", "feet"),
     "foothold_dynamics": ("q", "v", "f_t", "feet", "lam"),
+    "fan_rotations": ("q",),
+    "fan_wrench": ("q", "t_fan"),
+    "fan_wrench_jacobians": ("q", "t_fan"),
+    "fan_generalized_force": ("q", "t_fan"),
+    "fan_generalized_force_jacobians": ("q", "t_fan"),
+    "foothold_state_derivative": ("x12", "u24", "feet"),
+    "linearise": ("x12", "u24", "feet"),
 }
+#: Tested apart, since its arguments are not states: ``discretise`` (tests/test_hrom_linearisation.py).
+OTHER_METHODS = {"discretise"}
 SIZES = {"q": 6, "v": 6, "q_d": 18, "f_t": 12, "w": 6, "u_e": 6, "q_L": 12, "lam": 12, "x": 36, "u": 18}
-SIZES["feet"] = 12
+SIZES.update(feet=12, t_fan=12, x12=12, u24=24)
+#: The argument names of the keys of ``random_states`` that are not named as their argument.
+ARGUMENT = {"x12": "x", "u24": "u"}
 
 
 def call(model, method: str, s: dict, index=slice(None), leg: int | str = "HL"):
@@ -143,8 +157,8 @@ def test_method_table_covers_hrom() -> None:
     (``kernel``, the raw access for hot loops, is the base class's and not a model method)."""
     public = {n for n, _ in inspect.getmembers(wair.Hrom, inspect.isfunction) if not n.startswith("_")}
     public -= {"kernel"}
-    assert public == set(METHODS)
-    for name in METHODS:
+    assert public == set(METHODS) | OTHER_METHODS
+    for name in public:
         assert inspect.signature(getattr(NumericHrom, name)) == inspect.signature(getattr(wair.Hrom, name))
 
 
@@ -238,19 +252,23 @@ def test_foot_positions_equal_scipy_rotation(params, states) -> None:
 # ------------------------------------------------------------------------- (c) == Pinocchio
 
 
-def pinocchio_model(params: wair.HuskyParams) -> pin.Model:
-    """Free body: a translation joint (pdot in the world frame), then a ZYX spherical joint.
+def pinocchio_model(params: wair.HuskyParams, rotation: str = "zyx") -> pin.Model:
+    """Free body: a translation joint (pdot in the world frame), then a spherical joint, the body
+    (at the COM) on it: joint 2's local frame is the body frame.
 
-    SphericalZYX's configuration is [yaw, pitch, roll] with R = Rz Ry Rx, and its velocity is
-    the time derivative of those three angles (Pinocchio's joint-spherical-ZYX.hpp: the motion
-    subspace S maps [yawdot, pitchdot, rolldot] to the body angular velocity). So Pinocchio's
-    coordinates are ours permuted, no velocity transformation is needed: with the permutation
-    matrix P (q_pin = P q, v_pin = P v), M_ours = P' M_pin P and h_ours = P' h_pin. Both facts are
-    checked numerically in ``test_pinocchio_conventions``.
+    ``rotation="zyx"``: SphericalZYX, whose configuration is [yaw, pitch, roll] with R = Rz Ry Rx,
+    and whose velocity is the time derivative of those three angles (Pinocchio's
+    joint-spherical-ZYX.hpp: the motion subspace S maps [yawdot, pitchdot, rolldot] to the body
+    angular velocity). So Pinocchio's coordinates are ours permuted, no velocity transformation is
+    needed: with the permutation matrix P (q_pin = P q, v_pin = P v), M_ours = P' M_pin P and
+    h_ours = P' h_pin. Both facts are checked numerically in ``test_pinocchio_conventions``.
+    ``rotation="quaternion"``: Spherical, configuration a unit quaternion, velocity the body
+    angular velocity (for the derivatives: tests/test_hrom_linearisation.py says why).
     """
+    joints = {"zyx": pin.JointModelSphericalZYX, "quaternion": pin.JointModelSpherical}
     model = pin.Model()
     trans = model.addJoint(0, pin.JointModelTranslation(), pin.SE3.Identity(), "base_translation")
-    rot = model.addJoint(trans, pin.JointModelSphericalZYX(), pin.SE3.Identity(), "base_rotation")
+    rot = model.addJoint(trans, joints[rotation](), pin.SE3.Identity(), "base_rotation")
     model.appendBodyToJoint(rot, pin.Inertia(params.mass, np.zeros(3), params.inertia), pin.SE3.Identity())
     model.gravity.linear = np.array([0.0, 0.0, -params.gravity])
     return model
@@ -517,11 +535,11 @@ def test_bad_arguments_raise(model, kind, states) -> None:
         for bad in (a for a in names if a != "leg"):
             args = ["FR" if a == "leg" else states[a][0] for a in names]
             args[names.index(bad)] = BAD_VALUES[kind](SIZES[bad])
-            n = SIZES[bad]
+            n, name = SIZES[bad], ARGUMENT.get(bad, bad)
             if kind in ("nan", "inf"):
-                pattern = rf"argument '{bad}' contains NaN or inf"
+                pattern = rf"argument '{name}' contains NaN or inf"
             else:
-                pattern = rf"argument '{bad}' must .*shape \({n},\) or \(N, {n}\)"
+                pattern = rf"argument '{name}' must .*shape \({n},\) or \(N, {n}\)"
             with pytest.raises(ValueError, match=pattern):
                 getattr(hrom, method)(*args)
 

@@ -43,8 +43,9 @@ class HuskyParams:
     mass, gravity, vlip_height, thruster_max_thrust, leg_length_min positive; the inertia of a
     rigid body (symmetric, positive definite, principal moments obeying the triangle inequality);
     leg_length_min < leg_length_max; hip_angle_max in (0, pi]; vlip_height a height the legs reach
-    (``_check_legs``). Hip and thruster offsets may be any finite positions: nothing in the model
-    needs them apart or bounded.
+    (``_check_legs``); thruster_deflection in [0, pi]; every thruster axis of nonzero length, and
+    normalised here: ``thruster_axes`` holds unit vectors, which the generated C assumes. Hip and
+    thruster offsets may be any finite positions: nothing in the model needs them apart or bounded.
     """
 
     mass: float = _default("mass")  # kg
@@ -52,8 +53,10 @@ class HuskyParams:
     inertia: np.ndarray = _default("inertia")  # 3x3, kg m^2, about the COM, body frame
     hip_offsets: np.ndarray = _default("hip_offsets")  # 4x3, m, body frame
     thruster_offsets: np.ndarray = _default("thruster_offsets")  # 4x3, m, body frame
+    thruster_axes: np.ndarray = _default("thruster_axes")  # 4x3, unit thrust directions, body frame
     vlip_height: float = _default("vlip_height")  # y0, m, COM height above the slope
-    thruster_max_thrust: float = _default("thruster_max_thrust")  # N per thruster
+    thruster_max_thrust: float = _default("thruster_max_thrust")  # N per thruster, 0 <= T_i <= this
+    thruster_deflection: float = _default("thruster_deflection")  # rad, cone half-angle about the axis
     leg_length_min: float = _default("leg_length_min")  # m
     leg_length_max: float = _default("leg_length_max")  # m
     hip_angle_max: float = _default("hip_angle_max")  # rad, |phi_i|, |gamma_i|
@@ -85,6 +88,7 @@ class HuskyParams:
                 raise ValueError(f"HuskyParams.{name}: expected a positive value, got {getattr(self, name)}")
         self._check_inertia()
         self._check_legs()
+        self._check_fans()
 
     def _check_inertia(self) -> None:
         """A rigid body's inertia: symmetric, positive definite, and its principal moments obey the
@@ -125,6 +129,28 @@ class HuskyParams:
                 f"cos^2(hip_angle_max), leg_length_max] = [{lowest:.6g}, {self.leg_length_max:.6g}] m, "
                 f"got {self.vlip_height}"
             )
+
+    def _check_fans(self) -> None:
+        """A deflection half-angle in [0, pi] rad, and axes that have a direction: each row of
+        ``thruster_axes`` is scaled by its largest entry before it is normalised, so any nonzero
+        finite row has one (even a subnormal one); an all-zero row is refused."""
+        if not 0.0 <= self.thruster_deflection <= math.pi:
+            raise ValueError(
+                "HuskyParams.thruster_deflection: expected a cone half-angle in [0, pi] rad (0: a fixed "
+                f"axis, pi: any direction), got {self.thruster_deflection}"
+            )
+        axes = np.array(self.thruster_axes, dtype=float)
+        for i, axis in enumerate(axes):
+            largest = np.abs(axis).max()
+            if largest == 0.0:
+                raise ValueError(
+                    f"HuskyParams.thruster_axes: the axis of thruster {LEGS[i]} (row {i}) has zero length; "
+                    "expected a direction in the body frame (any nonzero length, it is normalised)"
+                )
+            scaled = axis / largest
+            axes[i] = scaled / np.sqrt(scaled @ scaled)
+        axes.flags.writeable = False
+        object.__setattr__(self, "thruster_axes", axes)
 
     def vector(self) -> np.ndarray:
         """The parameter vector ``p`` of the generated functions (layout in ``generated/*.h``)."""

@@ -2,12 +2,21 @@
 
 Conventions (see README): q = [p_B (m, world), roll, pitch, yaw (rad)], R_B = Rz Ry Rx,
 v = qdot, q_d = [q, q_L] with q_L = [phi_i, gamma_i (rad), l_i (m)] for legs FR, HR, FL, HL.
-Forces are in the world frame. Every method takes one state, shape (n,), or a batch, (N, n).
+Forces are in the world frame, except fan thrusts ``t_fan`` (12, N): fan i's thrust vector in its
+own frame F_i (z along its body-fixed axis ``thruster_axes[i]``, x and y from the rotation taking
+body z to it, ``models/fans.py``), so that [0, 0, T] is a thrust T along the axis. Every method
+takes one state, shape (n,), or a batch, (N, n).
+
+The body on footholds with fan thrusts, for a controller: x = [q, v] (12), u = [lam (12, N,
+world), t_fan (12)], footholds ``feet`` (12, m, world); ``foothold_state_derivative`` is
+xdot = f(x, u; feet), ``linearise`` its (A, B, c) (generated Jacobians, implicit differentiation
+of eq. 8, ``models/linearisation.py``) and ``discretise`` their Euler or exact ZOH step.
 
 Domain (``wair.dynamics.domain``): every method refuses a result that is not finite. Where M is
-inverted (``forward_dynamics``, ``state_derivative``, ``foothold_dynamics``) a pitch within
-``COS_PITCH_MIN`` of +-pi/2 is refused, and where leg states follow from footholds a foot within
-``MIN_LEG_LENGTH_FOR_ANGLES`` of its hip or on its hip's y axis.
+inverted (``forward_dynamics``, ``state_derivative``, ``foothold_dynamics``,
+``foothold_state_derivative``, ``linearise``, ``discretise``) a pitch within ``COS_PITCH_MIN`` of
++-pi/2 is refused, and where leg states follow from footholds (``leg_states_from_footholds``,
+``foothold_dynamics``) a foot within ``MIN_LEG_LENGTH_FOR_ANGLES`` of its hip or on its hip's y axis.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ import numpy as np
 from ..kernels import Compiled, states
 from ..params import LEGS, HuskyParams
 from .domain import check_legs, check_pitch
+from .vlip import discretise_affine
 
 
 def _regular_chart(q: object, n: int, method: str, argument: str) -> np.ndarray:
@@ -60,6 +70,14 @@ class Hrom(Compiled):
         self._leg_states = k("leg_states_from_footholds")
         self._foothold_legs = k("foothold_dynamics", "leg_states_from_footholds")
         self._foothold_dynamics = k("foothold_dynamics")
+        self._fan_rotations = k("fan_rotations")
+        self._fan_wrench = k("fan_wrench")
+        self._fan_wrench_jacobians = k("fan_wrench_jacobians")
+        self._fan_force = k("fan_generalized_force")
+        self._fan_force_jacobians = k("fan_generalized_force_jacobians")
+        self._foothold_state_derivative = k("foothold_state_derivative")
+        self._linearise = k("linearise", "foothold_linearise")
+        self._discretise = k("discretise", "foothold_linearise")
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q), 6x6 (eqs. 7-8): kg on the position block, kg m^2 on the angle block."""
@@ -156,3 +174,58 @@ class Hrom(Compiled):
         Refuses |cos(pitch)| < ``COS_PITCH_MIN`` (pitch = x[4]), as ``forward_dynamics`` does."""
         x = _regular_chart(x, 36, "Hrom.state_derivative", "x")
         return self._state_derivative(x, u, lam, self._p)
+
+    def fan_rotations(self, q: np.ndarray) -> np.ndarray:
+        """R_B R_a,i, fan frame to world, shape (4, 3, 3) (batch (N, 4, 3, 3)): fan i's x, y and
+        thrust axis (world) are the columns of [i]; world force of fan i = [i] @ t_fan[3i:3i+3]."""
+        return self._fan_rotations(q, self._p)
+
+    def fan_wrench(self, q: np.ndarray, t_fan: np.ndarray) -> np.ndarray:
+        """[F (N), tau (N m, about the COM)], world frame, of the fan thrusts ``t_fan`` (12, N, fan
+        frames) acting at the thruster positions of eq. 4."""
+        return self._fan_wrench(q, t_fan, self._p)
+
+    def fan_wrench_jacobians(self, q: np.ndarray, t_fan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d w / dq (6, 6), d w / d t_fan (6, 12)) of ``fan_wrench``: N and N m per m, rad and N."""
+        return self._fan_wrench_jacobians(q, t_fan, self._p)
+
+    def fan_generalized_force(self, q: np.ndarray, t_fan: np.ndarray) -> np.ndarray:
+        """u_e of eq. 7 (6, N and N m) of the fan thrusts ``t_fan`` (12, N, fan frames):
+        ``thrust_generalized_force`` of the forces rotated to the world by ``fan_rotations``."""
+        return self._fan_force(q, t_fan, self._p)
+
+    def fan_generalized_force_jacobians(
+        self, q: np.ndarray, t_fan: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(d u_e / dq (6, 6), d u_e / d t_fan (6, 12)) of ``fan_generalized_force``."""
+        return self._fan_force_jacobians(q, t_fan, self._p)
+
+    def foothold_state_derivative(self, x: np.ndarray, u: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """xdot = [v, vdot] (12) of x = [q, v] (12) under u = [lam (12, N, world), t_fan (12, N, fan
+        frames)] on footholds ``feet`` (12, m, world), legs FR, HR, FL, HL; vdot of eq. 8 as
+        ``foothold_dynamics`` with the fan forces rotated to the world. The foot forces act at the
+        footholds as at points of the body (``models/linearisation.py``): no leg kinematics enters,
+        so a swing leg (lam_i = 0) may have any foothold. Refuses |cos(pitch)| < ``COS_PITCH_MIN``."""
+        x = _regular_chart(x, 12, "Hrom.foothold_state_derivative", "x")
+        return self._foothold_state_derivative(x, u, feet, self._p)
+
+    def linearise(
+        self, x: np.ndarray, u: np.ndarray, feet: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A (12, 12), B (12, 24), c (12)) with xdot ~ A x + B u + c about (x, u; feet), exact at
+        the point (c = f - A x - B u): the generated Jacobians of ``foothold_state_derivative``
+        (same x, u, feet), as ``Vlip.linearise`` is of eq. 12. Refuses |cos(pitch)| <
+        ``COS_PITCH_MIN``."""
+        x = _regular_chart(x, 12, "Hrom.linearise", "x")
+        return self._linearise(x, u, feet, self._p)
+
+    def discretise(
+        self, dt: float, method: str = "euler", *, x: np.ndarray, u: np.ndarray, feet: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F, G, g) with x_{k+1} = F x_k + G u_k + g of ``linearise(x, u, feet)`` over a step ``dt``
+        (s): "euler" or exact "zoh" for inputs held over the step (``discretise_affine``)."""
+        x = _regular_chart(x, 12, "Hrom.discretise", "x")
+        a, b, c = self._discretise(x, u, feet, self._p)
+        if a.ndim != 2:
+            raise ValueError("Hrom.discretise: expected one linearisation point (x, u, feet), got a batch")
+        return discretise_affine(a, b, c, dt, method)

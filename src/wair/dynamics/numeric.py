@@ -1,4 +1,4 @@
-"""First-principles NumPy reference of the Husky reduced-order model (paper eqs. 3-9).
+"""First-principles NumPy reference of the Husky reduced-order model (paper eqs. 3-9), with fans.
 
 This is the numeric model the derived one (``wair.Hrom``, generated C) is benchmarked and
 tested against. It shares no code with ``models/`` or the generated C: no SymPy, no CasADi,
@@ -22,11 +22,17 @@ How each quantity is obtained:
   ``omegadot = E Phiddot + Edot Phidot``, projected by ``E'`` (power: ``tau_B . omega =
   (E' tau_B) . Phidot``), gives ``E' I_B E Phiddot + E' (I_B Edot Phidot + omega x I_B omega)``.
   The second term is the angular part of h; there is no gravity moment (origin at the COM).
+- Fans: frames R_a,i by Rodrigues' formula (``numeric_rotations.fan_frames``), the fan wrench
+  as Newton-Euler sums of R_B R_a,i t_i at the thrusters, its generalised force through the wrench
+  map; the body on footholds (``foothold_state_derivative``) with every force as a COM wrench.
 - Foot and thruster Jacobians: central finite differences of the position functions (eqs.
   3-4), step ``fd_step`` (default 1e-5, absolute, in m for positions and rad for angles). The
   error per entry is about ``fd_step**2 / 6 * |d^3 p| + eps * |p| / fd_step``, i.e. ~1e-11
   truncation (third derivatives are below ~1 m for the Husky geometry) plus ~2e-11 * |p| (m)
-  rounding: about 1e-10 for positions of order 1 m. Everything else is exact to rounding.
+  rounding: about 1e-10 for positions of order 1 m.
+- The fans' Jacobians and ``linearise`` (c = f - A x - B u): central differences of the same step
+  of the functions above, ~1e-9 relative; ``discretise`` is ``wair.dynamics.vlip.discretise_affine``
+  of that (the one block exponential, not a model). Everything else is exact to rounding.
 
 Every method takes one state, shape ``(n,)``, or a batch, shape ``(N, n)``, evaluated by
 vectorised NumPy. In a call with several arguments a single state broadcasts against a batch;
@@ -44,6 +50,15 @@ import numpy as np
 
 from ..params import LEGS, HuskyParams
 from .domain import check_legs, check_pitch
+from .numeric_rotations import (
+    body_rotation,
+    euler_rate_matrix,
+    euler_rate_matrix_dot,
+    fan_frames,
+    rot_x,
+    rot_y,
+)
+from .vlip import discretise_affine
 
 #: Default central-difference step of the Jacobians (m and rad), see the module docstring.
 FD_STEP = 1e-5
@@ -107,7 +122,7 @@ def _states(method: str, **args: tuple[object, int]) -> tuple[list[np.ndarray], 
             )
         if not (a.ndim == 1 and a.shape[0] == n) and not (a.ndim == 2 and a.shape[1] == n):
             raise ValueError(f"{method}: argument '{name}' must have {expected}, got {a.shape}")
-        a = a.astype(float)
+        a = np.array(a, dtype=float, order="C")  # every layout rounds as the native copy does
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{method}: argument '{name}' contains NaN or inf")
         if a.ndim == 2:
@@ -118,58 +133,6 @@ def _states(method: str, **args: tuple[object, int]) -> tuple[list[np.ndarray], 
         arrays.append(a)
     size = 1 if batch is None else batch
     return [np.broadcast_to(a, (size, a.shape[-1])) for a in arrays], _Call(method, batch is not None)
-
-
-# ------------------------------------------------------------------------- rotations (N, 3, 3)
-
-
-def rot_x(a: np.ndarray) -> np.ndarray:
-    """Rotations by the angles ``a`` (rad, shape (N,)) about x, shape (N, 3, 3)."""
-    c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a), np.zeros_like(a)
-    return np.stack([one, zero, zero, zero, c, -s, zero, s, c], axis=-1).reshape(*np.shape(a), 3, 3)
-
-
-def rot_y(a: np.ndarray) -> np.ndarray:
-    """Rotations by the angles ``a`` (rad, shape (N,)) about y, shape (N, 3, 3)."""
-    c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a), np.zeros_like(a)
-    return np.stack([c, zero, s, zero, one, zero, -s, zero, c], axis=-1).reshape(*np.shape(a), 3, 3)
-
-
-def rot_z(a: np.ndarray) -> np.ndarray:
-    """Rotations by the angles ``a`` (rad, shape (N,)) about z, shape (N, 3, 3)."""
-    c, s = np.cos(a), np.sin(a)
-    one, zero = np.ones_like(a), np.zeros_like(a)
-    return np.stack([c, -s, zero, s, c, zero, zero, zero, one], axis=-1).reshape(*np.shape(a), 3, 3)
-
-
-def body_rotation(euler: np.ndarray) -> np.ndarray:
-    """R_B = Rz(yaw) Ry(pitch) Rx(roll), body to world, for ``euler`` (N, 3) = [roll, pitch, yaw]."""
-    return rot_z(euler[..., 2]) @ rot_y(euler[..., 1]) @ rot_x(euler[..., 0])
-
-
-def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
-    """E(Phi), shape (N, 3, 3): omega_B (rad/s, body frame) = E Phidot (eq. 6)."""
-    cr, sr = np.cos(euler[..., 0]), np.sin(euler[..., 0])
-    cp, sp = np.cos(euler[..., 1]), np.sin(euler[..., 1])
-    one, zero = np.ones_like(cr), np.zeros_like(cr)
-    rows = [one, zero, -sp, zero, cr, sr * cp, zero, -sr, cr * cp]
-    return np.stack(rows, axis=-1).reshape(*cr.shape, 3, 3)
-
-
-def euler_rate_matrix_dot(euler: np.ndarray, rates: np.ndarray) -> np.ndarray:
-    """dE/dt along the Euler rates ``rates`` (rad/s), shape (N, 3, 3), entry by entry."""
-    cr, sr = np.cos(euler[..., 0]), np.sin(euler[..., 0])
-    cp, sp = np.cos(euler[..., 1]), np.sin(euler[..., 1])
-    rd, pd = rates[..., 0], rates[..., 1]
-    zero = np.zeros_like(cr)
-    rows = [
-        zero, zero, -cp * pd,
-        zero, -sr * rd, cr * cp * rd - sr * sp * pd,
-        zero, -cr * rd, -sr * cp * rd - cr * sp * pd,
-    ]  # fmt: skip
-    return np.stack(rows, axis=-1).reshape(*cr.shape, 3, 3)
 
 
 def _central_difference(fun, x: np.ndarray, step: float) -> np.ndarray:
@@ -214,6 +177,7 @@ class _Kernels:
         self._inertia = np.array(params.inertia, dtype=float)
         self._hips = np.array(params.hip_offsets, dtype=float)
         self._thrusters = np.array(params.thruster_offsets, dtype=float)
+        self._fans = fan_frames(params.thruster_axes)  # (4, 3, 3), fan frame to body
 
     def _mass(self, q: np.ndarray) -> np.ndarray:
         e = euler_rate_matrix(q[:, 3:6])
@@ -296,6 +260,52 @@ class _Kernels:
             - self._gravity(q)
         )
         return np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]
+
+    def _fan_rotations(self, q: np.ndarray) -> np.ndarray:
+        """R_B R_a,i (N, 4, 3, 3), fan frame to world."""
+        return body_rotation(q[:, 3:6])[:, None] @ self._fans
+
+    def _fan_wrench(self, q: np.ndarray, t_fan: np.ndarray) -> np.ndarray:
+        """[sum_i f_i, sum_i (p_t,i - p_B) x f_i] (N, 6, world) of the fan forces f_i = R_B R_a,i t_i."""
+        forces = (self._fan_rotations(q) @ t_fan.reshape(-1, 4, 3, 1))[..., 0]  # (N, 4, 3), world
+        arms = self._thruster_positions(q) - q[:, None, 0:3]
+        return np.concatenate([forces.sum(axis=1), np.cross(arms, forces).sum(axis=1)], axis=1)
+
+    def _fan_force(self, q: np.ndarray, t_fan: np.ndarray) -> np.ndarray:
+        return np.einsum("nij,nj->ni", self._wrench_map(q), self._fan_wrench(q, t_fan))
+
+    def _foothold_xdot(self, x: np.ndarray, u: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """[v, vdot] (N, 12), Newton-Euler with the foot forces u[:, :12] at the footholds and the fan
+        thrusts u[:, 12:] (fan frames) at the fans, both as COM wrenches."""
+        q, v, lam = x[:, 0:6], x[:, 6:12], u[:, 0:12].reshape(-1, 4, 3)
+        arms = feet.reshape(-1, 4, 3) - q[:, None, 0:3]
+        wrench = np.concatenate([lam.sum(axis=1), np.cross(arms, lam).sum(axis=1)], axis=1)
+        wrench += self._fan_wrench(q, u[:, 12:24])
+        rhs = np.einsum("nij,nj->ni", self._wrench_map(q), wrench) - self._coriolis(q, v) - self._gravity(q)
+        return np.concatenate([v, np.linalg.solve(self._mass(q), rhs[..., None])[..., 0]], axis=1)
+
+    def _partial(self, fun, args: list[np.ndarray], index: int) -> np.ndarray:
+        """d fun(*args) / d args[index] (N, *out, n) by central differences, step ``fd_step``."""
+        n = args[index].shape[1]
+
+        def moved(z: np.ndarray) -> np.ndarray:
+            shifted = [np.repeat(a, n, axis=0) for a in args]
+            shifted[index] = z
+            return fun(*shifted)
+
+        return np.ascontiguousarray(_central_difference(moved, args[index], self.fd_step))
+
+    def _linearisation(self, method: str, x, u, feet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, c) of ``_foothold_xdot`` by central differences, c = f - A x - B u."""
+        args, out = _states(method, x=(x, 12), u=(u, 24), feet=(feet, 12))
+        check_pitch(out.state(args[0]), out.method, "x")
+        a, b = self._partial(self._foothold_xdot, args, 0), self._partial(self._foothold_xdot, args, 1)
+        c = (
+            self._foothold_xdot(*args)
+            - np.einsum("nij,nj->ni", a, args[0])
+            - np.einsum("nij,nj->ni", b, args[1])
+        )
+        return out(a), out(b), out(c)
 
 
 class NumericHrom(_Kernels):
@@ -413,3 +423,54 @@ class NumericHrom(_Kernels):
         q, q_l, v, qdot_l = x[:, 0:6], x[:, 6:18], x[:, 18:24], x[:, 24:36]
         vdot = self._forward_dynamics(q, v, u[:, 0:6], q_l, lam)
         return out(np.concatenate([v, qdot_l, vdot, u[:, 6:18]], axis=1))
+
+    def fan_rotations(self, q: np.ndarray) -> np.ndarray:
+        """R_B R_a,i (4, 3, 3), fan frame to world; R_a,i by Rodrigues (``numeric_rotations.fan_frames``)."""
+        (q,), out = _states("NumericHrom.fan_rotations", q=(q, 6))
+        return out(self._fan_rotations(q))
+
+    def fan_wrench(self, q: np.ndarray, t_fan: np.ndarray) -> np.ndarray:
+        """[F (N), tau (N m, about the COM)], world, of ``t_fan`` (12, N, fan frames): Newton-Euler."""
+        (q, t_fan), out = _states("NumericHrom.fan_wrench", q=(q, 6), t_fan=(t_fan, 12))
+        return out(self._fan_wrench(q, t_fan))
+
+    def fan_wrench_jacobians(self, q: np.ndarray, t_fan: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d w / dq (6, 6), d w / d t_fan (6, 12)) of ``fan_wrench`` by central differences."""
+        args, out = _states("NumericHrom.fan_wrench_jacobians", q=(q, 6), t_fan=(t_fan, 12))
+        return out(self._partial(self._fan_wrench, args, 0)), out(self._partial(self._fan_wrench, args, 1))
+
+    def fan_generalized_force(self, q: np.ndarray, t_fan: np.ndarray) -> np.ndarray:
+        """u_e = [F, (R_B E)' tau] (6, N and N m) of the fan wrench of ``t_fan`` (12, N, fan frames)."""
+        (q, t_fan), out = _states("NumericHrom.fan_generalized_force", q=(q, 6), t_fan=(t_fan, 12))
+        return out(self._fan_force(q, t_fan))
+
+    def fan_generalized_force_jacobians(
+        self, q: np.ndarray, t_fan: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(d u_e / dq (6, 6), d u_e / d t_fan (6, 12)) of ``fan_generalized_force``, central differences."""
+        args, out = _states("NumericHrom.fan_generalized_force_jacobians", q=(q, 6), t_fan=(t_fan, 12))
+        return out(self._partial(self._fan_force, args, 0)), out(self._partial(self._fan_force, args, 1))
+
+    def foothold_state_derivative(self, x: np.ndarray, u: np.ndarray, feet: np.ndarray) -> np.ndarray:
+        """[v, vdot] (12) of x = [q, v] under u = [lam (12, N, world), t_fan (12, N, fan frames)] on
+        footholds ``feet`` (12, m, world), Newton-Euler with every force as a COM wrench."""
+        args, out = _states("NumericHrom.foothold_state_derivative", x=(x, 12), u=(u, 24), feet=(feet, 12))
+        check_pitch(out.state(args[0]), out.method, "x")
+        return out(self._foothold_xdot(*args))
+
+    def linearise(
+        self, x: np.ndarray, u: np.ndarray, feet: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A (12, 12), B (12, 24), c (12)) of ``foothold_state_derivative`` by central differences."""
+        return self._linearisation("NumericHrom.linearise", x, u, feet)
+
+    def discretise(
+        self, dt: float, method: str = "euler", *, x: np.ndarray, u: np.ndarray, feet: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(F, G, g) of ``linearise(x, u, feet)`` over ``dt`` (s) by ``method`` (``discretise_affine``)."""
+        a, b, c = self._linearisation("NumericHrom.discretise", x, u, feet)
+        if a.ndim != 2:
+            raise ValueError(
+                "NumericHrom.discretise: expected one linearisation point (x, u, feet), got a batch"
+            )
+        return discretise_affine(a, b, c, dt, method)
