@@ -22,22 +22,14 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from _report import write_result  # noqa: E402
+from _report import C_CLOCK, write_result  # noqa: E402
 
 from codegen import sympy_emitter  # noqa: E402
 from models.functions import all_functions  # noqa: E402
 
-HARNESS = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <time.h>
-#include "sympy/wair_sympy.h"
-static double now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return t.tv_sec + 1e-9 * t.tv_nsec;
-}
-int main(void) {
+HARNESS = (
+    C_CLOCK
+    + r"""int main(void) {
   double q[6] = {0.1, -0.2, 0.4, 0.3, -0.6, 0.2}, v[6] = {0.3, 0.1, -0.2, 1.0, -0.5, 0.7};
   double p[64] = {8.0, 9.81, 0.075, 0.001, 0.002, 0.0, 0.0967, 0.003, 0.0, 0.0, 0.1417};
   double M[36], h[6], sink = 0.0;
@@ -54,6 +46,7 @@ int main(void) {
   return 0;
 }
 """
+)
 
 
 def _time_variant(fn, folder: Path) -> float:

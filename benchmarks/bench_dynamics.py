@@ -29,8 +29,6 @@ Writes ``benchmarks/results/dynamics.md``.
 
 from __future__ import annotations
 
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -43,7 +41,7 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from _report import write_result  # noqa: E402
+from _report import machine, write_result  # noqa: E402
 
 import wair  # noqa: E402
 from codegen.casadi_emitter import _casadi_function  # noqa: E402
@@ -242,19 +240,6 @@ def time_batch(fn, q: np.ndarray, v: np.ndarray, n_runs: int = N_BATCH_RUNS) -> 
     return float(np.median(runs))
 
 
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    versions = ", ".join(f"{m.__name__} {m.__version__}" for m in (np, sp, cs, pin))
-    return (
-        f"{platform.platform()}; {cpu}; {os.cpu_count()} CPUs; Python {platform.python_version()}; {versions}"
-    )
-
-
 def check_agreement(impls: dict, q: np.ndarray, v: np.ndarray) -> None:
     """Every implementation computes the same M+h (a wrong benchmark is worse than none)."""
     ref_m, ref_h = impls[REFERENCE]["one"]["M+h"](q, v)
@@ -344,7 +329,7 @@ def main() -> None:
     lines = [
         "# Dynamics evaluation: M(q), h(q, v), both",
         "",
-        f"Machine: {machine()}.",
+        f"Machine: {machine(np, sp, cs, pin)}.",
         "",
         f"One state: {N_CALLS} calls from Python, each timed alone with `time.perf_counter_ns` after "
         f"{N_WARMUP} warm-up calls, over {N_STATES} random states (|pitch| < 1.4); the empty-call "

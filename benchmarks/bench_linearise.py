@@ -28,8 +28,6 @@ Run from the repository root (``make bench``) or anywhere. Writes ``benchmarks/r
 from __future__ import annotations
 
 import multiprocessing
-import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -46,7 +44,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from _report import write_result  # noqa: E402
+from _report import C_CLOCK, machine, write_result  # noqa: E402
 from test_hrom import pinocchio_model  # noqa: E402
 from test_hrom_linearisation import local_wrench, pinocchio_linearisation, random_points  # noqa: E402
 
@@ -173,17 +171,9 @@ def kernel_ns(hrom: wair.Hrom, points: dict) -> float:
     return float(np.median(runs)) / N_SMALL_BATCH
 
 
-HARNESS = r"""
-#define _POSIX_C_SOURCE 199309L
-#include <stdio.h>
-#include <time.h>
-#include "sympy/wair_sympy.h"
-static double now(void) {
-  struct timespec t;
-  clock_gettime(CLOCK_MONOTONIC, &t);
-  return t.tv_sec + 1e-9 * t.tv_nsec;
-}
-int main(void) {
+HARNESS = (
+    C_CLOCK
+    + r"""int main(void) {
   double x[12] = {0.1, -0.2, 0.4, 0.3, -0.6, 0.2, 0.3, 0.1, -0.2, 1.0, -0.5, 0.7};
   double u[24], feet[12], p[] = {PARAMS}, A[144], B[288], c[12], sink = 0.0;
   for (int i = 0; i < 24; i++) u[i] = 0.3 * i - 2.0;
@@ -201,6 +191,7 @@ int main(void) {
   return 0;
 }
 """
+)
 
 
 def codegen_variant(direct: bool) -> tuple[float, int, float]:
@@ -238,19 +229,6 @@ def codegen_variant(direct: bool) -> tuple[float, int, float]:
     return seconds, ops[fn.name], sorted(map(float, out))[len(out) // 2]
 
 
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    versions = ", ".join(f"{m.__name__} {m.__version__}" for m in (np, sp, cs, pin))
-    return (
-        f"{platform.platform()}; {cpu}; {os.cpu_count()} CPUs; Python {platform.python_version()}; {versions}"
-    )
-
-
 def main() -> None:
     t_start = time.perf_counter()
     params = wair.HuskyParams()
@@ -286,7 +264,7 @@ def main() -> None:
     lines = [
         "# The HROM's linearisation: A (12x12), B (12x24), c",
         "",
-        f"Machine: {machine()}.",
+        f"Machine: {machine(np, sp, cs, pin)}.",
         "",
         f"One point: calls from Python, each timed alone with `time.perf_counter_ns` after {N_WARMUP} "
         f"warm-up calls, cycling through {N_POINTS} random points; the empty-call overhead "
