@@ -7,10 +7,13 @@
    of ``PASSES``, split into MPC, controller (distribution, wrench, allocation), plant (RK4)
    and the rest (gait, legs, checks, log); the target is 20x faster than real time. The same
    on the VLIP plant (``wair.simulate()``) beside it.
-2. The same HROM loop with the thrusters' limit lowered to 20 N (thrust-to-weight 1.02), where
+   The default fans are body-fixed (20 degree vanes, thrust held in the fan frames); the same loop
+   with free-direction fans (the model before the fans had axes) beside it.
+2. The same HROM loop with free-direction fans limited to 20 N (thrust-to-weight 1.02), where
    the allocation saturates in most steps and solves its QP: what a thrust shortfall costs.
-3. The parts, per call: one RK4 step of the plant, the force-distribution QP, the thrust
-   allocation (closed form, and the QP on a saturated wrench), ``Hrom.forward_dynamics``.
+3. The parts, per call: one RK4 step of the plant (thrust held in the world, in the fan frames),
+   the force-distribution QP, the thrust allocation (free direction and body-fixed: closed form,
+   a cone binding, saturated), ``Hrom.forward_dynamics``.
 
 Run with the wair environment (``make bench``). Writes ``benchmarks/results/hrom.md``. The
 machine is shared and noisy: medians of several passes, and the speed of a run scales with it.
@@ -34,6 +37,7 @@ from wair.sim.scenario import Scenario
 from wair.sim.vlip import simulate
 
 PASSES = 5
+FREE = {"thruster_deflection": np.pi}  # free-direction fans: the model before the fans had axes
 TARGET = 20.0  # x real time
 
 
@@ -68,44 +72,74 @@ def parts() -> dict[str, float]:
     f_t, lam = rng.normal(0, 5, 12), np.concatenate([rng.normal(0, 3, 3), np.zeros(6), rng.normal(0, 3, 3)])
     dist = ForceDistribution(0.5)
     feet_s = np.array([[0.25, -0.1, 0.0], [0.05, 0.1, 0.0]])
-    alloc = ThrustAllocator(p.thruster_max_thrust)
-    q = x[:6]
-    b_t = plant.model.thruster_map(q)
-    u_ok = plant.model.wrench_generalized_force(q, np.concatenate([s @ [45.0, 0, 40.0], [0, 0.3, 0]]))
-    u_sat = plant.model.wrench_generalized_force(q, np.concatenate([s @ [50.4, 0, 55.1], [0, 0.9, 0]]))
+    free = ThrustAllocator(p.thruster_max_thrust)
+    fixed = ThrustAllocator(p.thruster_max_thrust, deflection=p.thruster_deflection)
+    q, model = x[:6], plant.model
+    b_t, rot = model.thruster_map(q), model.fan_rotations(q)
+    b_f = model.fan_generalized_force_jacobians(q, np.zeros(12))[1]
+
+    def u_of(force_s, moment) -> np.ndarray:
+        return model.wrench_generalized_force(q, np.concatenate([s @ force_s, moment]))
+
+    u_ok, u_sat = u_of([45.0, 0, 40.0], [0, 0.3, 0]), u_of([50.4, 0, 55.1], [0, 0.9, 0])
+    u_cone, u_over = u_of([70.0, 0, 30.0], [0, 0.3, 0]), u_of([90.0, 0, 100.0], [0, 0.9, 0])
     k = [0]
 
-    def sat():
+    def jitter(u: np.ndarray) -> np.ndarray:  # a new right-hand side each call, as in the loop
         k[0] += 1
-        return alloc.solve(b_t, u_sat * (1.0 + 1e-4 * (k[0] % 7)))
+        return u * (1.0 + 1e-4 * (k[0] % 7))
 
     q_l = np.tile([0.0, 0.0, 0.4], 4)
     v = np.zeros(6)
     return {
-        "RK4 step of the plant (2 stance legs)": _per_call(
+        "RK4 step of the plant (2 stance legs), thrust held in the world": _per_call(
             lambda: plant.integrate(x, f_t, lam, feet, (0, 3), 1e-3, 1), 3000
+        ),
+        "RK4 step of the plant (2 stance legs), thrust held in the fan frames": _per_call(
+            lambda: plant.integrate(x, f_t, lam, feet, (0, 3), 1e-3, 1, "fan"), 3000
         ),
         "Hrom.forward_dynamics": _per_call(lambda: plant.model.forward_dynamics(q, v, v, q_l, lam), 20000),
         "force distribution QP (warm, same stance)": _per_call(
             lambda: dist.solve(feet_s, np.array([2.5, 0.0, 5.0]), 0.15), 3000
         ),
-        "thrust allocation, within the limit (closed form)": _per_call(lambda: alloc.solve(b_t, u_ok), 3000),
-        "thrust allocation, saturated (QP)": _per_call(sat, 1000),
+        "thrust allocation, free direction, within the limit (closed form)": _per_call(
+            lambda: free.solve(b_t, u_ok), 3000
+        ),
+        "thrust allocation, free direction, saturated (QP)": _per_call(
+            lambda: free.solve(b_t, jitter(u_sat)), 1000
+        ),
+        "thrust allocation, body-fixed, within the cones (closed form)": _per_call(
+            lambda: fixed.solve(b_f, u_ok, rotations=rot), 3000
+        ),
+        "thrust allocation, body-fixed, a cone binding (QP)": _per_call(
+            lambda: fixed.solve(b_f, jitter(u_cone), rotations=rot), 1000
+        ),
+        "thrust allocation, body-fixed, saturated (two QPs)": _per_call(
+            lambda: fixed.solve(b_f, jitter(u_over), rotations=rot), 1000
+        ),
     }
 
 
+def _row(name: str, wall: float, timings: dict) -> str:
+    parts = " | ".join(f"{timings[k]:.3f}" for k in ("mpc", "controller", "plant", "other"))
+    return f"| {name} | {wall:.3f} | {10.0 / wall:.1f} | {parts} |"
+
+
 def main() -> None:
+    p = wair.HuskyParams()
     RESULTS.mkdir(parents=True, exist_ok=True)
     print("VLIP closed loop ...", flush=True)
     simulate(duration=0.2)
     vlip = sorted(simulate().summary["wall_time_s"] for _ in range(PASSES))[PASSES // 2]
     print("HROM closed loop ...", flush=True)
     wall, timings, violations = _loop(Scenario())
-    print("HROM closed loop, 20 N thrusters ...", flush=True)
-    wall20, timings20, violations20 = _loop(Scenario(params={"thruster_max_thrust": 20.0}))
+    print("HROM closed loop, free-direction fans ...", flush=True)
+    wall_free, timings_free, _ = _loop(Scenario(params=FREE))
+    print("HROM closed loop, 20 N free-direction fans ...", flush=True)
+    wall20, timings20, violations20 = _loop(Scenario(params={"thruster_max_thrust": 20.0} | FREE))
     print("parts ...", flush=True)
     per = parts()
-    verdict20 = run_hrom(Scenario(params={"thruster_max_thrust": 20.0}), compare_vlip=False).summary[
+    verdict20 = run_hrom(Scenario(params={"thruster_max_thrust": 20.0} | FREE), compare_vlip=False).summary[
         "failure"
     ]
 
@@ -123,21 +157,20 @@ def main() -> None:
         "| plant | wall time (s) | x real time | MPC (s) | controller (s) | plant RK4 (s) | rest (s) |",
         "| --- | --- | --- | --- | --- | --- | --- |",
         f"| VLIP (`wair.simulate()`) | {vlip:.3f} | {10.0 / vlip:.0f} | | | | |",
-        f"| HROM (`wair.sim.hrom.closed_loop`) | {wall:.3f} | {10.0 / wall:.1f} | {timings['mpc']:.3f} | "
-        f"{timings['controller']:.3f} | {timings['plant']:.3f} | {timings['other']:.3f} |",
-        f"| HROM, thrusters 20 N (saturating) | {wall20:.3f} | {10.0 / wall20:.1f} | "
-        f"{timings20['mpc']:.3f} | {timings20['controller']:.3f} | {timings20['plant']:.3f} | "
-        f"{timings20['other']:.3f} |",
+        _row("HROM (`wair.sim.hrom.closed_loop`), body-fixed fans", wall, timings),
+        _row("HROM, free-direction fans", wall_free, timings_free),
+        _row("HROM, free-direction fans of 20 N (saturating)", wall20, timings20),
         "",
         f"Target {TARGET:g}x real time for the HROM loop: {ok(10.0 / wall)} on the paper's climb "
         f"({10.0 / wall:.1f}x); with 20 N thrusters {ok(10.0 / wall20)} ({10.0 / wall20:.1f}x).",
         "",
-        f"Steps with the thrust saturated: {violations['thrust']} of 1000 (default "
-        f"{wair.HuskyParams().thruster_max_thrust:g} N "
-        f"thrusters), {violations20['thrust']} of 1000 (20 N). Each saturated step solves the allocation "
-        "QP; the rest of the steps take the closed-form minimum-norm allocation.",
+        f"Steps with the thrust saturated: {violations['thrust']} of 1000 (default fans: "
+        f"{p.thruster_max_thrust:g} N, body-fixed, {np.degrees(p.thruster_deflection):.0f} deg vanes), "
+        f"{violations20['thrust']} of 1000 "
+        "(20 N, free direction). Each saturated step, or one where a body-fixed fan's cone binds, solves "
+        "the allocation QP; the rest of the steps take the closed-form minimum-norm allocation.",
         "",
-        "Verdict with 20 N thrusters: "
+        "Verdict with 20 N free-direction fans: "
         + (
             "succeeded"
             if verdict20 is None

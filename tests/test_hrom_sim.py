@@ -4,8 +4,9 @@ Pieces first, each against an independent computation: the generated leg inverse
 against the generated forward kinematics (eq. 3) and a hand-written inverse, the chart change
 of the plant against a plain-Euler plant, the plant's free flight against rigid-body mechanics
 (energy, momentum, parabola), the force distribution and the thrust allocation against their
-defining equations. Then the closed loop on the paper's scenario, with 20 N thrusters, beyond
-reach and diverging, each with its verdict. Tolerances are stated in each test.
+defining equations (the free-direction allocation: the body-fixed one is in
+``test_fans_closed_loop``). Then the closed loop on the paper's scenario, with 20 N thrusters,
+beyond reach and diverging, each with its verdict. Tolerances are stated in each test.
 """
 
 from __future__ import annotations
@@ -291,10 +292,23 @@ def test_allocation_qp_agrees_with_the_closed_form_within_reach() -> None:
 
 @pytest.fixture(scope="module")
 def paper_run():
-    """The paper's scenario (40 deg, mu 0.5, 10 s) on the HROM, with the VLIP run beside it."""
+    """The paper's scenario (40 deg, mu 0.5, 10 s) on the HROM, with the VLIP run beside it;
+    the default fans (body-fixed, 20 degree vanes: ``test_fans_closed_loop``)."""
     from wair.sim.hrom import run_hrom
 
     return run_hrom(Scenario())
+
+
+#: Free-direction fans (deflection pi): the model before the fans had axes, forces held in the world.
+FREE = {"thruster_deflection": np.pi}
+
+
+@pytest.fixture(scope="module")
+def free_run():
+    """The paper's scenario with free-direction fans."""
+    from wair.sim.hrom import run_hrom
+
+    return run_hrom(Scenario(params=FREE), compare_vlip=False)
 
 
 def test_paper_scenario_keeps_every_limit(paper_run) -> None:
@@ -325,13 +339,16 @@ def test_paper_scenario_keeps_every_limit(paper_run) -> None:
         assert margin["margin"] is None or margin["margin"] >= -1e-9, name
 
 
-def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(paper_run) -> None:
-    """Where the allocation realises the wrench (not saturated), the HROM's COM after an MPC
-    step is the VLIP's one-step prediction from the same state and force, to 1e-6 m: the
-    forces transfer. (Not to rounding: the thrust is held over the step, while eq. 12's COP
-    term, (x - x_cop) lambda_y / (m y0), moves with x; over 10 ms at 0.4 m/s that is ~1e-7 m.)
-    No thruster ever exceeds its limit."""
-    log, s = paper_run.log, paper_run.summary
+def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(free_run) -> None:
+    """Free-direction fans, whose forces are held in the world over a step: where the allocation
+    realises the wrench (not saturated), the HROM's COM after an MPC step is the VLIP's one-step
+    prediction from the same state and force, to 1e-6 m: the forces transfer. (Not to rounding:
+    the thrust is held over the step, while eq. 12's COP term, (x - x_cop) lambda_y / (m y0),
+    moves with x; over 10 ms at 0.4 m/s that is ~1e-7 m. Body-fixed fans' thrust turns with the
+    body over the step: ``test_fans_closed_loop``.) No thruster ever exceeds its limit; the
+    forces swing up to 65 degrees off the fans' axes, which body-fixed fans cannot."""
+    log, s = free_run.log, free_run.summary
+    assert s["hrom"]["thrust"]["max_angle_deg"] == pytest.approx(65.7, abs=0.1)
     ok = (log["thrust_saturated"][:-1] == 0) & (log["thrust_saturated"][1:] == 0)
     err = log["vlip_pred_error"][:-1]
     assert ok.sum() > 100
@@ -340,7 +357,7 @@ def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(paper_run) -> N
     for leg in wair.LEGS:
         assert np.all(log[f"thrust_{leg}_norm"] <= f_max * (1 + 1e-9))
     assert s["checks"]["thrust"]["violation_steps"] == s["hrom"]["thrust"]["saturated_steps"] == 0
-    assert s["hrom"]["com"]["vs_vlip_run_max_abs_m"] <= 0.05
+    assert s["success"] and s["hrom"]["com"]["tracking_max_abs_m"] <= 0.05
 
 
 def test_summary_extends_the_vlip_summary(paper_run) -> None:
@@ -369,12 +386,13 @@ def test_fans_share_of_the_weight_depends_on_the_slope(paper_run) -> None:
 
 
 def test_with_20_N_thrusters_the_climb_fails_on_tracking() -> None:
-    """With 20 N per fan (thrust-to-weight 1.02) the thrust saturates in most steps and the
-    climb does not only saturate: the COM leaves its tracking bounds (along the slope beyond
-    5 cm, off the VLIP's height beyond 3 cm), while the attitude stays within its bound."""
+    """With 20 N per free-direction fan (thrust-to-weight 1.02) the thrust saturates in most
+    steps and the climb does not only saturate: the COM leaves its tracking bounds (along the
+    slope beyond 5 cm, off the VLIP's height beyond 3 cm), while the attitude stays within its
+    bound. (With body-fixed fans the body is lost: ``test_fans_closed_loop``.)"""
     from wair.sim.hrom import run_hrom
 
-    s = run_hrom(Scenario(params={"thruster_max_thrust": 20.0}), compare_vlip=False).summary
+    s = run_hrom(Scenario(params={"thruster_max_thrust": 20.0} | FREE), compare_vlip=False).summary
     assert not s["success"] and s["completed"] and s["failure"]["constraint"] == "tracking"
     assert s["hrom"]["thrust"]["saturated_fraction"] > 0.5
     assert (
@@ -443,7 +461,10 @@ def test_write_hrom_run_writes_the_outputs(tmp_path) -> None:
 
 
 def test_hrom_sweep_writes_the_feasibility_map(tmp_path) -> None:
-    """Two short runs in this process (jobs=1): one row each, with its verdict."""
+    """Two short runs in this process (jobs=1): one row each, with its verdict and the thrust it
+    needed against the static minimum of ``wair.statics`` for the same slope, mu, fans and
+    stance (``static_minimum``): at 20 degrees the closed loop's largest fan needs several times
+    the least one, on the wall no posture lets 20 degree vanes hold the robot at all."""
     import csv
 
     from wair.report.outputs import FEASIBILITY_COLUMNS, write_sweep
@@ -461,3 +482,10 @@ def test_hrom_sweep_writes_the_feasibility_map(tmp_path) -> None:
     assert list(rows[0]) == list(FEASIBILITY_COLUMNS) and len(rows) == 2
     assert [r["success"] for r in rows] == [str(int(s["success"])) for s in sums]
     assert (tmp_path / "hrom_feasibility.png").stat().st_size > 1000
+    from wair.statics import ClimbStatics, StaticsSettings
+
+    least = ClimbStatics(settings=StaticsSettings(lambda_min=2.5)).solve(np.radians(20.0), 0.5, "pair")
+    assert float(rows[0]["static_min_max_fan_N"]) == pytest.approx(least.min_max_fan_thrust_N, rel=1e-12)
+    ratio = float(rows[0]["thrust_needed_max_N"]) / least.min_max_fan_thrust_N
+    assert float(rows[0]["needed_over_static"]) == pytest.approx(ratio, rel=1e-12) and ratio > 2.0
+    assert rows[1]["static_min_total_N"] == "" and rows[1]["static_feasible"] == "0"

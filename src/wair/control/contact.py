@@ -2,15 +2,18 @@
 
 1. ``ForceDistribution``: a QP that splits the MPC's total ground force between the stance
    feet so that their COP is the planned one, each foot inside its friction pyramid;
-2. ``ThrustAllocator``: the four thruster force vectors for a desired generalised force u_e
-   within the per-thruster thrust limit (closed form, else a QP); ``min_norm_allocation``: the
-   unconstrained thrust the task needs.
+2. ``ThrustAllocator``: the four fans' thrusts for a desired generalised force u_e, each fan
+   within its cone about its body-fixed axis and its thrust range (``FanCone``: a pyramid and a
+   cap inscribed in them), or for free-direction fans within the thrust limit (closed form, else
+   a QP); ``min_norm_allocation``: the unconstrained thrust the task needs.
 
-Both QPs are ``wair.control.qp.ProxQp`` (ProxSuite with its warm -> cold retry, its answers
-certified, and the exact active-set rescue); their statuses are that module's vocabulary.
+The QPs are ``wair.control.qp``'s: ``ProxQp`` (ProxSuite with its warm -> cold retry, its answers
+certified, and the exact active-set rescue) for the feet and free-direction fans, its exact
+active-set solve (DAQP) for body-fixed fans; their statuses are that module's vocabulary.
 Frames: slope frame S for the foot forces (``(-lambda_x, 0, lambda_y)`` in S is the VLIP's
-ground force of eq. 10 on the robot), world frame W for the thruster forces; see
-``wair.geometry``. SI units.
+ground force of eq. 10 on the robot), each fan's own frame F_i (z along its axis,
+``Hrom.fan_rotations``) or the world frame W for the fans' thrusts; see ``wair.geometry``. SI
+units, rad.
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import cone_margin
-from .qp import ProxQp, QpSettings
+from .fans import FanCone
+from .qp import ProxQp, QpSettings, solve_exact
 
 # ----------------------------------------------------------------------------- friction
 
@@ -193,23 +197,34 @@ class ForceDistribution:
 
 # ----------------------------------------------------------------------------- thrust allocation
 
+#: Exact (L1) penalties of the allocation QPs on the unrealised wrench: per N, per N m (moment first).
+_RHO = np.array([1e2, 1e2, 1e2, 1e4, 1e4, 1e4])
+
 
 @dataclass
 class Allocation:
     """Result of ``ThrustAllocator.solve``.
 
-    ``forces`` (4, 3): thruster forces, N, world frame, rows FR, HR, FL, HL, each within the
-    limit. ``residual`` (6): the part of the desired generalised force not realised (N, N m).
-    ``norms`` (4): |f_i|, N. ``saturated``: the desired force could not be realised within
-    the limit. ``status`` ("min_norm" when the closed form sufficed, else ProxSuite's),
-    ``iterations`` (all QP passes), ``solve_time_us`` (wall time of the whole call);
-    ``needed``: the largest thruster force of the minimum-norm allocation, N, whatever the
-    limit (what the task asks of the thrusters).
+    ``thrusts`` (4, 3): the fans' thrusts in ``frame``, "fan" (each in its own frame, body-fixed
+    fans) or "world" (free-direction fans), rows FR, HR, FL, HL, each in its set; ``forces`` (4, 3):
+    the same as world forces at the pose of the call, N; ``norms`` (4): |t_i|, N; ``angles`` (4):
+    each from its axis, rad (NaN for free-direction fans solved without ``rotations``).
+    ``residual`` (6): the part of the desired generalised force not realised (N, N m).
+    ``saturated``: the desired force could not be realised by the fans. ``status`` ("min_norm"
+    when the closed form sufficed, else the QP's, ``wair.control.qp``'s vocabulary),
+    ``iterations`` (all QP passes),
+    ``solve_time_us`` (wall time of the whole call); ``needed``: the largest fan thrust the task
+    asks for whatever the limit, N (the minimum-norm allocation, or for body-fixed fans outside
+    their cones the QP's within the cones and without the limit; inf if no thrust within the
+    cones realises the wrench).
     """
 
+    thrusts: np.ndarray
+    frame: str
     forces: np.ndarray
-    residual: np.ndarray
     norms: np.ndarray
+    angles: np.ndarray
+    residual: np.ndarray
     saturated: bool
     status: str
     iterations: int
@@ -218,126 +233,235 @@ class Allocation:
 
 
 class ThrustAllocator:
-    """Thruster forces f_t (4 x 3, world) with ``B_t(q) f_t = u_e`` within the thrust limit.
+    """The four fans' thrusts t with ``B t = u_e``, each fan within its cone and range.
 
-    ``B_t`` is the generated thruster map (6 x 12, ``Hrom.thruster_map``), ``u_e`` the desired
-    generalised force. Each thruster is modelled as a force vector of free direction (Husky
-    points its fans by posture manipulation, which this model does not resolve) and magnitude
-    ``|f_i| <= f_max``.
+    ``u_e`` is the desired generalised force (eq. 7), ``B`` the map of the variables to it. Body-
+    fixed fans (``deflection`` < pi, rad): t in the fans' own frames, ``B = d u_e / d t_fan`` (the
+    generated ``Hrom.fan_generalized_force_jacobians``; u_e is linear in t_fan), each fan in its
+    ``FanCone``. Free-direction fans (``deflection`` = pi, the model before fans had axes): t the
+    world forces, ``B`` the generated ``thruster_map``, each ``|t_i| <= f_max``.
 
-    1. The minimum-norm allocation ``f = B' (B B')^-1 u`` (thrust shared as evenly as the
-       wrench allows) in closed form. If every |f_i| <= f_max it is the answer: exact, and
-       the optimum of the QP below.
-    2. Otherwise a QP on ProxSuite in f and elastic slacks s+, s- >= 0 of the six equalities
-       ``B f + s+ - s- = u``, cost ``|f|^2 / 2 + rho . (s+ + s-)``: an exact (L1) penalty, so
-       the wrench is realised exactly whenever some allocation within the limits realises it
-       (not only the minimum-norm one), and otherwise the closest one is returned, the moment
-       rows weighted 100x (per N m against per N): the attitude is kept before the
-       translation. The 2-norm ball of each thruster is replaced by an outer polytope, the box
-       ``|f_i,k| <= f_max`` (ProxSuite's box constraints) and two supporting planes
-       ``n . f_i <= f_max``, at the direction of the previous step's force and at that of the
-       minimum-norm force; what the QP's solution has outside a ball (a few percent at most,
-       where its direction turned away from both) is scaled back onto it, so the returned
-       forces never exceed the limit, at the cost of a small residual. Warm-started from the
-       previous saturated step.
+    1. The minimum-norm allocation ``t = B' (B B')^-1 u`` (thrust shared as evenly as the wrench
+       allows) in closed form: the answer when every fan is inside its exact set (checked), being
+       then the optimum of every QP below.
+    2. Otherwise a QP in t and elastic slacks s+, s- >= 0 of the six equalities ``B t + s+ - s- =
+       u``, cost ``|t|^2 / 2 + rho . (s+ + s-)`` (and a small regulariser on s): an exact (L1)
+       penalty, so the wrench is realised exactly whenever some allocation within the
+       constraints realises it, and otherwise the closest one is returned, the moment rows
+       weighted 100x (per N m against per N): the attitude is kept before the translation.
 
-    The result is marked saturated when the residual exceeds ``tol`` (N, or N m x 10: at a
-    0.1 m lever). (A cheaper fallback that gives up force along its own direction was tried
-    and dropped: in the paper's climb the COM then lags, the MPC answers with more traction,
-    whose moment needs yet more thrust, and the loop runs away.)
+       - Body-fixed fans: first each fan in its pyramid with no thrust limit (``FanCone.rows``):
+         its largest fan is what the task ``needed`` (inf if even then the wrench is not
+         realised), and the answer if within f_max; else the same QP with the whole polytope
+         (the limit too). Both solved exactly by DAQP (``_ConeQps`` says why not ProxSuite).
+       - Free-direction fans: ProxSuite, warm-started from the previous solve; the 2-norm ball of
+         each fan is replaced by an outer polytope, the box ``|t_i,k| <= f_max`` and two
+         supporting planes ``n . t_i <= f_max``, at the direction of the previous step's force
+         and at that of the minimum-norm force.
+
+    Every answer is then put into the fan's exact set (``FanCone.clip``; for free-direction fans
+    scaled onto the ball, a few percent at most where the QP's direction turned away from both
+    planes), so the returned thrusts never leave it, at the cost of a small residual. The result
+    is marked saturated when the residual exceeds ``tol`` (N, or N m x 10: at a 0.1 m lever).
     """
 
-    def __init__(self, f_max: float, tol: float = 1e-3) -> None:
+    def __init__(self, f_max: float, tol: float = 1e-3, deflection: float = math.pi) -> None:
         if not (np.isfinite(f_max) and f_max > 0):
             raise ValueError(f"f_max: expected a positive thrust limit in N, got {f_max!r}")
-        self.f_max = float(f_max)
-        self.tol = float(tol)
-        n = 24
-        self._h = np.zeros((n, n))
-        self._h[:12, :12] = np.eye(12)
-        self._h[12:, 12:] = 1e-8 * np.eye(12)
-        rho = np.array([1e2, 1e2, 1e2, 1e4, 1e4, 1e4])
-        self._g = np.concatenate([np.zeros(12), rho, rho])
-        self._a = np.zeros((6, n))
-        self._a[:, 12:18] = np.eye(6)
-        self._a[:, 18:24] = -np.eye(6)
-        self._c = np.zeros((8, n))
-        self._l, self._u = np.full(8, -1e20), np.full(8, self.f_max)
-        self._previous = np.tile([0.0, 0.0, 1.0], (4, 1))  # last step's force directions
-        self._lb = np.concatenate([np.full(12, -self.f_max), np.zeros(12)])
-        self._ub = np.concatenate([np.full(12, self.f_max), np.full(12, 1e20)])
-        self._qp = None
+        if not (np.isfinite(deflection) and 0.0 <= deflection <= math.pi):
+            raise ValueError(f"deflection: expected a cone half-angle in [0, pi] rad, got {deflection!r}")
+        self.f_max, self.tol, self.deflection = float(f_max), float(tol), float(deflection)
+        self.free_direction = self.deflection >= math.pi
+        self.frame = "world" if self.free_direction else "fan"
+        self.cone = None if self.free_direction else FanCone(self.deflection, self.f_max)
+        self._qp = _BallQp(self.f_max) if self.free_direction else _ConeQps(self.cone)
         self._lock = threading.Lock()
 
-    def solve(self, thruster_map: np.ndarray, u_des: np.ndarray, fast_path: bool = True) -> Allocation:
-        """Thruster forces (4, 3, N, world) for the generalised force ``u_des`` (6, N and N m).
-
-        ``fast_path=False`` skips step 1 (for tests: the QP alone).
-        """
+    def solve(
+        self,
+        thrust_map: np.ndarray,
+        u_des: np.ndarray,
+        fast_path: bool = True,
+        rotations: np.ndarray | None = None,
+    ) -> Allocation:
+        """Fan thrusts for the generalised force ``u_des`` (6, N and N m) through ``thrust_map``
+        (6, 12: B of the class docstring). ``rotations`` (4, 3, 3): fan frame to world
+        (``Hrom.fan_rotations``), required for body-fixed fans (world forces and angles), optional
+        for free-direction ones (their angles). ``fast_path=False`` skips step 1 (for tests)."""
         t0 = time.perf_counter_ns()
-        b_t = np.asarray(thruster_map, dtype=float)
+        b = np.asarray(thrust_map, dtype=float)
         u_des = np.asarray(u_des, dtype=float)
-        if b_t.shape != (6, 12) or u_des.shape != (6,):
-            raise ValueError(f"thruster_map (6, 12) and u_des (6,) expected, got {b_t.shape}, {u_des.shape}")
-        if not (np.isfinite(b_t).all() and np.isfinite(u_des).all()):
-            raise ValueError("thruster_map and u_des: expected finite numbers")
+        if b.shape != (6, 12) or u_des.shape != (6,):
+            raise ValueError(f"thrust_map (6, 12) and u_des (6,) expected, got {b.shape}, {u_des.shape}")
+        if not (np.isfinite(b).all() and np.isfinite(u_des).all()):
+            raise ValueError("thrust_map and u_des: expected finite numbers")
+        if rotations is not None:
+            rotations = np.asarray(rotations, dtype=float)
+            if rotations.shape != (4, 3, 3) or not np.isfinite(rotations).all():
+                raise ValueError(f"rotations: expected (4, 3, 3) finite fan rotations, got {rotations.shape}")
+        elif not self.free_direction:
+            raise ValueError("rotations: body-fixed fans need their fan rotations (Hrom.fan_rotations)")
         with self._lock:  # one QP object and the previous directions: calls take turns
-            return self._allocate(b_t, u_des, fast_path, t0)
+            return self._allocate(b, u_des, fast_path, rotations, t0)
 
-    def _allocate(self, b_t: np.ndarray, u_des: np.ndarray, fast_path: bool, t0: int) -> Allocation:
-        f_max = self.f_max
-        need = (b_t.T @ np.linalg.solve(b_t @ b_t.T, u_des)).reshape(4, 3)
+    def _allocate(self, b, u_des, fast_path, rotations, t0: int) -> Allocation:
+        need = (b.T @ np.linalg.solve(b @ b.T, u_des)).reshape(4, 3)
         need_norms = np.sqrt((need * need).sum(axis=1))
-        needed = float(need_norms.max())
-        iterations = 0
-        if fast_path and needed <= f_max:
-            forces, status = need, "min_norm"
+        if self.free_direction:
+            thrusts, norms, status, iterations, needed = self._ball(b, u_des, need, need_norms, fast_path)
+            forces = thrusts
+            angles = (  # the forces in the fan frames (R' f), then their angle from z
+                np.full(4, math.nan)
+                if rotations is None
+                else FanCone.angles(np.matmul(forces[:, None, :], rotations)[:, 0, :])
+            )
         else:
-            forces, status, iterations = self._qp_solve(b_t, u_des, need, need_norms)
+            thrusts, status, iterations, needed = self._cones(b, u_des, need, need_norms, fast_path)
+            norms = np.sqrt((thrusts * thrusts).sum(axis=1))
+            forces = np.matmul(rotations, thrusts[:, :, None])[:, :, 0]
+            angles = self.cone.angles(thrusts)
+        residual = u_des - b @ thrusts.ravel()
+        saturated = self._short(residual)
+        elapsed = (time.perf_counter_ns() - t0) * 1e-3
+        return Allocation(
+            thrusts,
+            self.frame,
+            forces,
+            norms,
+            angles,
+            residual,
+            saturated,
+            status,
+            iterations,
+            elapsed,
+            needed,
+        )
+
+    def _short(self, residual: np.ndarray) -> bool:
+        """The residual (6) beyond ``tol``: N, and N m x 10 (at a 0.1 m lever)."""
+        return bool(max(np.abs(residual[:3]).max(), 10.0 * np.abs(residual[3:]).max()) > self.tol)
+
+    def _ball(self, b, u_des, need, need_norms, fast_path) -> tuple[np.ndarray, np.ndarray, str, int, float]:
+        """Free-direction fans: the closed form or the QP, scaled onto the ball; (forces, norms,
+        status, iterations, needed)."""
+        f_max, needed = self.f_max, float(need_norms.max())
+        if fast_path and needed <= f_max:
+            forces, status, iterations = need, "min_norm", 0
+        else:
+            forces, status, iterations = self._qp.solve(b, u_des, need, need_norms)
         norms = np.sqrt((forces * forces).sum(axis=1))
         over = norms > f_max
         if over.any():
             forces[over] *= (f_max / norms[over])[:, None]
             norms = np.minimum(norms, f_max)
-        big = norms > 1e-6 * f_max
-        self._previous[big] = forces[big] / norms[big, None]
-        residual = u_des - b_t @ forces.ravel()
-        scale = np.array([1.0, 1.0, 1.0, 10.0, 10.0, 10.0])  # N m -> N at a 0.1 m lever
-        saturated = bool(np.abs(residual * scale).max() > self.tol)
-        return Allocation(
-            forces=forces,
-            residual=residual,
-            norms=norms,
-            saturated=saturated,
-            status=status,
-            iterations=iterations,
-            solve_time_us=(time.perf_counter_ns() - t0) * 1e-3,
-            needed=needed,
-        )
+        self._qp.remember(forces, norms)
+        return forces, norms, status, iterations, needed
 
-    def _qp_solve(self, b_t, u_des, need, need_norms) -> tuple[np.ndarray, str, int]:
-        self._a[:, :12] = b_t
+    def _cones(self, b, u_des, need, need_norms, fast_path) -> tuple[np.ndarray, str, int, float]:
+        """Body-fixed fans: the closed form if inside the cones, else the QPs, clipped into the set."""
+        cone, f_max = self.cone, self.f_max
+        inside = bool(cone.angles(need).max() <= cone.modelled)
+        needed = float(need_norms.max())
+        if inside and fast_path and needed <= f_max:
+            return need, "min_norm", 0, needed
+        iterations = 0
+        if not inside or not fast_path:
+            t, status, iterations = self._qp.solve(b, u_des, capped=False)
+            largest = float(np.sqrt((t * t).sum(axis=1)).max())
+            if not inside:  # what the task needs within the cones: inf if no thrust realises it
+                needed = math.inf if self._short(u_des - b @ t.ravel()) else largest
+            if largest <= f_max:
+                return cone.clip(t), status, iterations, needed
+        t, status, more = self._qp.solve(b, u_des, capped=True)
+        return cone.clip(t), status, iterations + more, needed
+
+
+def _allocation_data(slack_weight: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(H, g, A) of the allocation QPs: cost |t|^2 / 2 + rho . (s+ + s-) + ``slack_weight`` |s|^2 / 2
+    (a regulariser: the penalty stays exact, its slope at s = 0 being rho), A = [B, I, -I] with B
+    (the first 12 columns) set per call."""
+    h = np.zeros((24, 24))
+    h[:12, :12] = np.eye(12)
+    h[12:, 12:] = slack_weight * np.eye(12)
+    a = np.zeros((6, 24))
+    a[:, 12:18] = np.eye(6)
+    a[:, 18:24] = -np.eye(6)
+    return h, np.concatenate([np.zeros(12), _RHO, _RHO]), a
+
+
+class _ConeQps:
+    """The two allocation QPs of body-fixed fans: each fan in its pyramid, without and with (the
+    whole ``FanCone`` polytope) its thrust limit; rows constant, only B and u change. Solved by
+    DAQP (``wair.control.qp.solve_exact``, exact, cold), not ProxSuite: the polytope's vertices are
+    degenerate (nine active rows at full axial thrust) and a saturated QP is nearly an LP, where on
+    the recorded QPs of saturated climbs ProxSuite took up to 0.9 s (12000 iterations) or called
+    the (always feasible) QP infeasible, and DAQP solves each in under 0.4 ms. The slacks'
+    regulariser is 1e-4: with 1e-8, DAQP failed on 21 of those 81 QPs (7 of them cycling)."""
+
+    def __init__(self, cone: FanCone) -> None:
+        h, g, self._a = _allocation_data(1e-4)
+        self._data = {}
+        for capped in (False, True):
+            rows, upper, lo, hi = cone.rows(capped)
+            k = len(rows)
+            c = np.zeros((4 * k, 24))
+            for i in range(4):
+                c[k * i : k * (i + 1), 3 * i : 3 * i + 3] = rows
+            box_lo = np.concatenate([np.tile(lo, 4), np.zeros(12)])
+            box_hi = np.concatenate([np.tile(hi, 4), np.full(12, 1e20)])
+            self._data[capped] = {"H": h, "g": g, "A": self._a, "C": c, "l": np.full(4 * k, -1e20)}
+            self._data[capped] |= {"u": np.tile(upper, 4), "l_box": box_lo, "u_box": box_hi}
+
+    def solve(self, b: np.ndarray, u_des: np.ndarray, capped: bool) -> tuple[np.ndarray, str, int]:
+        self._a[:, :12] = b
+        data = self._data[capped]
+        data["b"] = u_des
+        x, status, iterations = solve_exact(data)
+        return x[:12].reshape(4, 3).copy(), status, iterations
+
+
+class _BallQp:
+    """The allocation QP of free-direction fans (``ThrustAllocator``): box and two supporting planes
+    per fan, at the previous step's direction and the minimum-norm one. (A cheaper fallback that
+    gives up force along its own direction was tried and dropped: in the paper's climb the COM then
+    lags, the MPC answers with more traction, whose moment needs yet more thrust, and the loop runs
+    away.)"""
+
+    def __init__(self, f_max: float) -> None:
+        self._h, self._g, self._a = _allocation_data(1e-8)
+        self._c = np.zeros((8, 24))
+        self._l, self._u = np.full(8, -1e20), np.full(8, f_max)
+        self._lb = np.concatenate([np.full(12, -f_max), np.zeros(12)])
+        self._ub = np.concatenate([np.full(12, f_max), np.full(12, 1e20)])
+        self._previous = np.tile([0.0, 0.0, 1.0], (4, 1))  # last step's force directions
+        self._f_max = f_max
+        self._qp = None
+
+    def remember(self, forces: np.ndarray, norms: np.ndarray) -> None:
+        big = norms > 1e-6 * self._f_max
+        self._previous[big] = forces[big] / norms[big, None]
+
+    def solve(self, b, u_des, need, need_norms) -> tuple[np.ndarray, str, int]:
+        self._a[:, :12] = b
         c = self._c
         c[:] = 0.0
-        for i in range(4):  # supporting planes at the previous and the minimum-norm directions
+        for i in range(4):
             c[2 * i, 3 * i : 3 * i + 3] = self._previous[i]
             if need_norms[i] > 1e-9:
                 c[2 * i + 1, 3 * i : 3 * i + 3] = need[i] / need_norms[i]
-        qp = self._qp
-        if qp is None:
-            # Warm-started from the previous saturated step it usually takes a few iterations;
-            # after a jump (a gait step) that start can stall, so a short warm attempt (40) is
-            # followed, if needed, by a cold one (300).
-            qp = self._qp = ProxQp(24, 6, 8, QpSettings(max_iter=300, warm_max_iter=40), box=True)
-            qp.init(self._h, self._g, self._a, u_des, c, self._l, self._u, self._lb, self._ub)
+        if self._qp is None:
+            # Warm-started it usually takes a few iterations; after a jump (a gait step) that start
+            # can stall, so a short warm attempt (40) is followed, if needed, by a cold one (300).
+            self._qp = ProxQp(24, 6, 8, QpSettings(max_iter=300, warm_max_iter=40), box=True)
+            self._qp.init(self._h, self._g, self._a, u_des, c, self._l, self._u, self._lb, self._ub)
         else:
-            qp.update(A=self._a, b=u_des, C=c, update_preconditioner=False)
-        status = qp.solve()
-        return qp.x[:12].reshape(4, 3).copy(), status, qp.iterations
+            self._qp.update(A=self._a, b=u_des, C=c, update_preconditioner=False)
+        status = self._qp.solve()
+        return self._qp.x[:12].reshape(4, 3).copy(), status, self._qp.iterations
 
 
 def min_norm_allocation(thruster_map: np.ndarray, u_des: np.ndarray) -> np.ndarray:
-    """The unconstrained minimum-norm thruster forces (4, 3, N, world) for ``u_des``: the thrust
-    the task needs, whatever the limit."""
+    """The unconstrained minimum-norm thrusts (4, 3, N, in the frame of ``thruster_map``'s
+    variables) for ``u_des``: the thrust the task needs, whatever the limit and the cones."""
     f, *_ = np.linalg.lstsq(np.asarray(thruster_map, dtype=float), np.asarray(u_des, dtype=float), rcond=None)
     return f.reshape(4, 3)

@@ -185,7 +185,12 @@ class HromSettings:
     so a leg's hip angle is about -pitch plus its swing, and the default bounds are those of
     ``posture_limits`` (every stance leg 5 deg and 1 cm inside its limits over a step);
     ``posture_pitch_max`` (rad), if set, replaces them by +-that. "slope": the slope-aligned
-    pose itself.
+    pose itself. With body-fixed fans the pitch also turns their axes, though the law does not
+    aim them: on the paper's climb (40 deg) it puts them within about 3 deg of the force eq. 10
+    asks (42 deg from the slope normal), so 20 deg vanes suffice; where the legs bound the pitch
+    short of that direction less the vanes' reach (fixed axes at 40 deg, 20 deg vanes from 60
+    deg), no thrust realises the wrench, since the feet, held on lambda_min by the VLIP's cost,
+    give no traction to make up the difference.
     """
 
     posture: str = "thrust"
@@ -251,7 +256,10 @@ class HromController:
     - the thrusters' moment about the COM is ``-sum_i (p_f,i - p_B) x lambda_i`` (cancelling
       the feet's) plus ``AttitudeLaw`` (a PD on SO(3) to the posture target);
     - the generalised force of that world wrench (``Hrom.wrench_generalized_force``) is
-      allocated to the thrusters by ``ThrustAllocator`` with the generated ``thruster_map``.
+      allocated to the fans by ``ThrustAllocator``: body-fixed fans (``thruster_deflection`` < pi)
+      in their own frames, each inside its cone and range, through the generated
+      ``fan_generalized_force_jacobians`` and ``fan_rotations``; free-direction fans (pi) as
+      world forces through the generated ``thruster_map``.
 
     ``model`` is the plant's ``Hrom`` (its parameters in the plant's chart, see
     ``HromPlant``): the wrench and thruster maps take the plant's coordinates ``q``.
@@ -273,7 +281,8 @@ class HromController:
         self.r_ws = slope_rotation(self.slope)
         self.g_s = self.r_ws.T @ np.array([0.0, 0.0, -params.gravity])
         self.distribution = ForceDistribution(mu, 2, s.foot_force_min)
-        self.allocator = ThrustAllocator(params.thruster_max_thrust)
+        self.allocator = ThrustAllocator(params.thruster_max_thrust, deflection=params.thruster_deflection)
+        self._zero_thrust = np.zeros(12)
         w = s.attitude_frequency
         self.attitude = AttitudeLaw(kp=w * w, kd=2.0 * s.attitude_damping * w)
         self._kp, self._kd = s.com_frequency**2, 2.0 * s.com_damping * s.com_frequency
@@ -334,7 +343,12 @@ class HromController:
         r_target = self.r_ws @ rot_y(self.pitch)
         tau_att, err = self.attitude.torque(r_wb, r_target, omega, self.params.inertia)
         wrench = np.concatenate([self.r_ws @ f_s, tau_att - tau_feet])
-        u_des = self.model.wrench_generalized_force(q, wrench)
-        b_t = self.model.thruster_map(q)
-        a = self.allocator.solve(b_t, u_des)
+        model = self.model
+        u_des = model.wrench_generalized_force(q, wrench)
+        rotations = model.fan_rotations(q)
+        if self.allocator.free_direction:
+            b = model.thruster_map(q)
+        else:  # u_e is linear in the fan thrusts: d u_e / d t_fan at any t_fan is the map
+            b = model.fan_generalized_force_jacobians(q, self._zero_thrust)[1]
+        a = self.allocator.solve(b, u_des, rotations=rotations)
         return ControlStep(lam_w, d, f_s, wrench, a, a.needed, err, self.pitch)

@@ -143,16 +143,22 @@ def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Pa
     return save(fig, path)
 
 
-def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
-    """Each thruster's force against the limit, what the task needs, the thrusters' wrench."""
+def plot_thrust(log: dict, f_max: float, path: Path, title: str = "", deflection: float = math.pi) -> Path:
+    """Each fan's thrust against the limit and what the task needs, its angle from its axis
+    against the cone (``deflection``, rad; pi: free direction), the fans' wrench."""
     t = log["t"]
-    fig, ax = stacked(3)
+    fig, ax = stacked(4, 8.0, 10.0)
     for leg in LEGS:
-        ax[0].plot(t, log[f"thrust_{leg}_norm"], color=LEG_COLORS[leg], label=f"thruster {leg}")
-    ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed (min-norm)")
+        ax[0].plot(t, log[f"thrust_{leg}_norm"], color=LEG_COLORS[leg], label=f"fan {leg}")
+        ax[3].plot(t, np.degrees(log[f"thrust_{leg}_angle"]), color=LEG_COLORS[leg], label=f"fan {leg}")
+    if deflection < math.pi:
+        ax[3].axhline(math.degrees(deflection), color="tab:red", ls=":", label="cone")
+    ax[3].set_ylabel("angle from the fan's axis (deg)")
+    ax[3].legend(loc="best", fontsize=7, ncol=5)
+    ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed")
     ax[0].axhline(f_max, color="tab:red", ls=":", label="limit")
     shade(ax[0], t, log["thrust_saturated"] > 0, label="saturated")
-    ax[0].set_ylabel("|thruster force| (N)")
+    ax[0].set_ylabel("|fan thrust| (N)")
     ax[0].legend(loc="best", fontsize=7, ncol=3)
     ax[1].plot(t, log["F_x"], color="tab:green", lw=2.5, alpha=0.5, label="F_x VLIP (eq. 10)")
     ax[1].plot(t, log["F_y"], color="tab:blue", lw=2.5, alpha=0.5, label="F_y VLIP (eq. 10)")
@@ -168,7 +174,7 @@ def plot_thrust(log: dict, f_max: float, path: Path, title: str = "") -> Path:
     ):
         ax[2].plot(t, log[name], color=color, label=name.replace("wrench_tau_", "moment about "))
     ax[2].set_ylabel("thrusters' moment (N m, world)")
-    ax[2].set_xlabel("t (s)")
+    ax[3].set_xlabel("t (s)")
     ax[2].legend(loc="best", fontsize=7, ncol=3)
     ax[0].set_title(title or "Thrusters")
     return save(fig, path)
@@ -284,27 +290,43 @@ def _hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
 # ----------------------------------------------------------------------------- sweep
 
 
+def _cell(value) -> float:
+    return math.nan if value is None else float(value)
+
+
 def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
     """Feasibility map of a sweep over (slope, mu): the outcome of each climb and what bound
-    first, and the thrust it needs against the limit.
+    first, the thrust it needs against the limit, and against the least a climb needs at all.
 
     Outcome: green, the climb succeeds within every limit; yellow, it succeeds (tracking,
     cones, legs and attitude within their bounds) with the thrust saturated at times; red, it
     fails (the label names the check that failed first and when).
-    Thrust: the median over the run of the largest thruster force the task needs (the
-    minimum-norm allocation), over the limit; the run's maximum in brackets.
+    Thrust: the median over the run of the largest fan thrust the task needs (``Allocation.needed``),
+    over the limit; the run's maximum in brackets ("cones": some step no thrust within the fans'
+    cones could realise).
+    Against the statics (``wair.sim.sweep.static_minimum``, same slope, mu, fans and stance): the
+    largest fan the closed loop needed (over the steps the cones allowed) over the least largest
+    fan, and (below) its median total thrust over the least total; "static: none" where no thrust
+    holds the robot, "static: 0" where the feet alone hold it.
     """
     from matplotlib.colors import ListedColormap
 
     slopes = sorted({r["slope_deg"] for r in rows})
     mus = sorted({r["mu"] for r in rows})
-    need = np.full((len(mus), len(slopes)), np.nan)
-    outcome = np.full((len(mus), len(slopes)), np.nan)
-    labels, need_max = {}, {}
+    shape = (len(mus), len(slopes))
+    need, need_max, outcome = np.full(shape, np.nan), np.full(shape, np.nan), np.full(shape, np.nan)
+    over_static, total_static = np.full(shape, np.nan), np.full(shape, np.nan)
+    labels, cones, static_none, static_zero = {}, set(), set(), {}
     for r in rows:
         i, j = mus.index(r["mu"]), slopes.index(r["slope_deg"])
-        need[i, j] = r["thrust_needed_median_N"] / f_max
-        need_max[i, j] = r["thrust_needed_max_N"] / f_max
+        need[i, j] = _cell(r["thrust_needed_median_N"]) / f_max
+        need_max[i, j] = _cell(r["thrust_needed_max_N"]) / f_max
+        over_static[i, j], total_static[i, j] = _cell(r["needed_over_static"]), _cell(r["total_over_static"])
+        if r.get("cone_limited_steps"):
+            cones.add((i, j))
+        if r.get("static_min_total_N") is None:
+            static_none.add((i, j))
+        static_zero[i, j] = r.get("static_min_total_N") == 0.0
         saturated = r["thrust_saturated_fraction"] > 0
         if r["success"]:
             outcome[i, j] = 1 if saturated else 2
@@ -314,21 +336,35 @@ def plot_feasibility(rows: list[dict], f_max: float, path: Path) -> Path:
             labels[i, j] = f"{r['failure']}\nat {r['failure_time_s']:.2f} s" + (
                 "\n(thrust sat.)" if saturated else ""
             )
-    fig, ax = stacked(2, max(6.0, 1.0 * len(slopes) + 2), 7.5)
+    fig, ax = stacked(3, max(6.0, 1.0 * len(slopes) + 2), 10.5)
     cmap = ListedColormap(["#e8a0a0", "#f2dc8a", "#9fd49f"])
     ax[0].imshow(outcome, origin="lower", cmap=cmap, vmin=-0.5, vmax=2.5, aspect="auto")
     for (i, j), text in labels.items():
         ax[0].text(j, i, text.replace("_", " "), ha="center", va="center", fontsize=6)
     ax[0].set_title("Outcome (green ok, yellow ok with thrust saturated, red failed: what failed first)")
     im = ax[1].imshow(need, origin="lower", cmap="viridis", aspect="auto", vmin=0.5, vmax=1.5)
-    for i in range(len(mus)):
-        for j in range(len(slopes)):
-            if np.isfinite(need[i, j]):
-                color = "w" if need[i, j] < 1.0 else "k"
-                text = f"{need[i, j]:.2f}\n({need_max[i, j]:.1f})"
-                ax[1].text(j, i, text, ha="center", va="center", fontsize=7, color=color)
-    ax[1].set_title(f"Thrust needed / limit ({f_max:g} N per thruster): median (max)")
+    for i, j in np.ndindex(shape):
+        if np.isfinite(need[i, j]) or (i, j) in cones:
+            high = f"{need_max[i, j]:.1f}" if (i, j) not in cones else "cones"
+            median = f"{need[i, j]:.2f}" if np.isfinite(need[i, j]) else "cones"
+            color = "w" if np.isfinite(need[i, j]) and need[i, j] < 1.0 else "k"
+            ax[1].text(j, i, f"{median}\n({high})", ha="center", va="center", fontsize=7, color=color)
+    ax[1].set_title(f"Largest fan thrust needed / limit ({f_max:g} N per fan): median (max)")
     fig.colorbar(im, ax=ax[1], fraction=0.04)
+    im = ax[2].imshow(over_static, origin="lower", cmap="magma", aspect="auto", vmin=1.0, vmax=4.0)
+    for i, j in np.ndindex(shape):
+        if (i, j) in static_none:
+            text = "static:\nnone holds"
+        elif static_zero.get((i, j)):
+            text = "static: 0\n(feet alone)"
+        else:
+            text = f"{over_static[i, j]:.2f}\n({total_static[i, j]:.2f})".replace("nan", "-")
+        if (i, j) in cones:
+            text += "\n+ cone-limited"
+        color = "w" if np.isfinite(over_static[i, j]) and over_static[i, j] <= 2.5 else "k"
+        ax[2].text(j, i, text, ha="center", va="center", fontsize=7, color=color)
+    ax[2].set_title("Closed loop over the static minimum: largest fan (median total thrust)")
+    fig.colorbar(im, ax=ax[2], fraction=0.04)
     for a in ax:
         a.set_xticks(range(len(slopes)), [f"{s:g}" for s in slopes])
         a.set_yticks(range(len(mus)), [f"{m:g}" for m in mus])

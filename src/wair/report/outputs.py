@@ -41,9 +41,11 @@ TABLE_COLUMNS = (
 FEASIBILITY_COLUMNS = (
     "slope_deg", "mu", "success", "failure", "failure_time_s", "completed", "thrust_needed_max_N",
     "thrust_needed_median_N", "thrust_limit_N", "thrust_needed_over_limit", "thrust_saturated_fraction",
-    "thrust_weight_share", "attitude_max_error_deg", "max_hip_angle_deg", "leg_length_min_m",
-    "leg_length_max_m", "min_cone_margin_N", "max_friction_use", "tracking_max_abs_m",
-    "normal_offset_max_abs_m", "realtime_factor",
+    "cone_limited_steps", "fan_deflection_deg", "max_fan_angle_deg", "thrust_total_median_N",
+    "static_min_total_N", "static_min_max_fan_N", "static_feasible", "static_pitch_deg",
+    "needed_over_static", "total_over_static", "thrust_weight_share", "attitude_max_error_deg",
+    "max_hip_angle_deg", "leg_length_min_m", "leg_length_max_m", "min_cone_margin_N", "max_friction_use",
+    "tracking_max_abs_m", "normal_offset_max_abs_m", "realtime_factor",
 )  # fmt: skip
 
 
@@ -95,7 +97,9 @@ def _hrom_figures(run, out: Path, progress: Progress) -> list[Path]:
         ),
         lambda: hrom_figures.plot_feet(log, s.mu, out / "hrom_feet.png", title),
         lambda: hrom_figures.plot_legs(log, params, out / "hrom_legs.png", title),
-        lambda: hrom_figures.plot_thrust(log, params.thruster_max_thrust, out / "hrom_thrust.png", title),
+        lambda: hrom_figures.plot_thrust(
+            log, params.thruster_max_thrust, out / "hrom_thrust.png", title, params.thruster_deflection
+        ),
         lambda: hrom_figures.animate(log, params, s.slope, out / "hrom_animation.gif"),
     ]
     paths: list[Path] = []
@@ -142,10 +146,21 @@ def table_row(summary: dict) -> dict:
     }
 
 
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None or b <= 0.0 else a / b
+
+
 def feasibility_row(summary: dict) -> dict:
-    """One row of the HROM's feasibility map from a run's summary."""
+    """One row of the HROM's feasibility map from a run's summary: its verdict and margins, and
+    the thrust the closed loop needed against the least a climb needs at all (the summary's
+    ``static_minimum``, ``wair.sim.sweep.static_minimum``): ``needed_over_static`` the largest fan
+    the closed loop's task needed (over the steps its cones allowed: ``cone_limited_steps`` counts
+    the others) over the least largest fan, ``total_over_static`` its median total thrust (the sum
+    of the fans' magnitudes) over the least total. None where a value does not apply (no static
+    minimum or a zero one, no step the cones allowed)."""
     h = summary["hrom"]
     thrust, legs, feet, com = h["thrust"], h["legs"], h["feet"], h["com"]
+    static = h.get("static_minimum") or {}
     row = {"slope_deg": summary["inputs"]["slope_deg"], "mu": summary["inputs"]["mu"]} | _verdict_cells(
         summary
     )
@@ -156,6 +171,16 @@ def feasibility_row(summary: dict) -> dict:
         "thrust_limit_N": thrust["limit_per_thruster_N"],
         "thrust_needed_over_limit": thrust["needed_over_limit"],
         "thrust_saturated_fraction": thrust["saturated_fraction"],
+        "cone_limited_steps": thrust["cone_limited_steps"],
+        "fan_deflection_deg": thrust["fan_model"]["deflection_deg"],
+        "max_fan_angle_deg": thrust["max_angle_deg"],
+        "thrust_total_median_N": thrust["total_median_N"],
+        "static_min_total_N": static.get("min_total_thrust_N"),
+        "static_min_max_fan_N": static.get("min_max_fan_thrust_N"),
+        "static_feasible": static.get("feasible"),
+        "static_pitch_deg": static.get("posture_pitch_deg"),
+        "needed_over_static": _ratio(thrust["needed_max_N"], static.get("min_max_fan_thrust_N")),
+        "total_over_static": _ratio(thrust["total_median_N"], static.get("min_total_thrust_N")),
         "thrust_weight_share": thrust["weight_share_mean"],
         "attitude_max_error_deg": h["attitude"]["max_error_deg"],
         "max_hip_angle_deg": legs["max_hip_angle_deg"],

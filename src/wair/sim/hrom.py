@@ -21,8 +21,11 @@ diagonal pairs on fixed footholds, stepping with the scenario's COP rule), and t
 3. the thrusters' wrench: eq. 10's force (with the realised foot forces) plus a PD that holds
    the COM at the VLIP's height and on its plane; the moment cancelling the feet's moment about
    the COM plus an attitude PD to a posture target;
-4. the allocation to the four thrusters (free-direction forces of at most
-   ``thruster_max_thrust`` each).
+4. the allocation to the four fans (``ThrustAllocator``): body-fixed fans, each thrust within
+   ``thruster_deflection`` of its axis and at most ``thruster_max_thrust``, held in the fan's
+   own frame over the MPC period (it turns with the body); free-direction fans (deflection pi,
+   the model before fans had axes) as world forces of at most ``thruster_max_thrust``, held in
+   the world (``HromPlant``).
 
 The feet do not slip and do not react: their forces are the controller's (as in the paper's
 HROM, where "the no-slippage condition is ensured" by the controller). Slipping is therefore
@@ -32,7 +35,9 @@ legs follow kinematically, which shows as height and leg-length violations.
 
 Checks, every MPC step (``wair.sim.summary.HROM_CHECKS``): "mpc", "friction" (a foot outside
 its exact cone by more than 1e-6 N, or the distribution unable to realise the MPC's force and
-COP), "thrust" (the desired wrench beyond the thrusters), "leg_length" and "hip_angle" (any of
+COP), "thrust" (the desired wrench beyond the fans), "fan_cone" (a fan's thrust more than
+``FAN_ANGLE_TOL`` outside its cone or beyond its limit: never, by construction of the
+allocation; checked), "leg_length" and "hip_angle" (any of
 the four legs, stance on its foothold, swing on its path), "attitude" (the attitude error to
 the posture target above ``HromSettings.attitude_bound``), "tracking" (the COM beyond
 ``Scenario.tracking_bound`` from the reference along the slope, or ``offset_bound`` off the
@@ -58,7 +63,7 @@ from .gait import DiagonalGait
 from .plant import HromPlant
 from .scenario import Scenario, cop_rule, rk4_step
 from .schema import LOG_COLUMNS, hrom_columns
-from .summary import HROM_CHECKS, hrom_summary
+from .summary import FAN_ANGLE_TOL, HROM_CHECKS, hrom_summary
 from .vlip import Run, simulate
 
 #: The checks a loop flags per row (all but "divergence", which is the stop).
@@ -178,6 +183,7 @@ class _Loop:
             res.status != "solved",
             not out.distribution.feasible,
             out.allocation.saturated,
+            self._off_cone(out.allocation),
             margins[4] < 0.0,
             margins[5] < 0.0,
             att > settings.attitude_bound,
@@ -192,6 +198,14 @@ class _Loop:
         if why:
             return t, why
         return self._integrate(t, out)
+
+    def _off_cone(self, a) -> bool:
+        """A fan outside its cone (by more than ``FAN_ANGLE_TOL``) or beyond its thrust limit."""
+        p = self.params
+        return bool(
+            a.angles.max() > p.thruster_deflection + FAN_ANGLE_TOL
+            or a.norms.max() > p.thruster_max_thrust * (1.0 + 1e-9)
+        )
 
     def _start(self, p_b: np.ndarray, pdot: np.ndarray, u0: np.ndarray, xdd: float) -> np.ndarray:
         """Start at rest in the posture target, on footholds for that posture; the new state."""
@@ -208,14 +222,16 @@ class _Loop:
         s, t1 = self.scenario, time.perf_counter()
         feet = self.gait.feet @ self.r_ws.T
         try:
+            a = out.allocation
             self.x = self.plant.integrate(
                 self.x,
-                out.allocation.forces.ravel(),
+                a.thrusts.ravel(),
                 self.lam,
                 feet,
                 self.gait.stance,
                 s.dt / s.substeps,
                 s.substeps,
+                a.frame,
             )
         except ValueError as e:  # the generated code refuses a non-finite state
             return t + s.dt, f"non-finite state ({e})"
@@ -239,7 +255,7 @@ class _Loop:
         cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
         for j, i in enumerate(self.gait.stance):
             cone[5 * i : 5 * i + 5] = [1.0, *d.forces[j].tolist(), float(d.cone_margin[j])]
-        thr = np.column_stack([a.forces, a.norms]).ravel().tolist()
+        thr = np.column_stack([a.forces, a.norms, a.angles]).ravel().tolist()
         p_b, pdot = self.x[:3], self.x[6:9]
         hrom = [*p_b.tolist(), *euler_zyx(r_wb).tolist(), *out.attitude_error.tolist(), out.pitch]
         hrom += [

@@ -14,7 +14,7 @@ import numpy as np
 from ..dynamics.hrom import Hrom
 from ..geometry import euler_rate_matrix, euler_zyx, rot_y, rotation_zyx, world_angular_velocity
 from ..params import HuskyParams
-from .scenario import rk4_step
+from .scenario import rk4_first_order, rk4_step
 
 
 class HromPlant:
@@ -26,15 +26,24 @@ class HromPlant:
     stay far from the Euler singularity at every slope, a vertical wall included (the body's
     own ZYX angles would sit exactly on it there: pitch = -90 deg). The generated model is the
     same; only its parameters are expressed in C (inertia ``R_BC' I_B R_BC``, hip and thruster
-    offsets ``R_BC' l``), since ``HuskyParams`` is a runtime input of every generated function.
+    offsets ``R_BC' l``, fan axes ``R_BC' a``), since ``HuskyParams`` is a runtime input of every
+    generated function. The chart model's fan frames (``Hrom.fan_rotations``: R_WC R_a(R_BC' a))
+    ride on the body like the body's own; with the default axes (+z) they are the body frame.
 
     State ``x = [p_B (m, world), Phi_C (rad), pdot_B (m/s), Phidot_C (rad/s)]`` (12). Inputs
-    over a step: thruster forces ``f_t`` (12, N, world, held) applied at the thrusters
-    (u_e = B_t(q) f_t at every RK4 stage), foot forces ``lam`` (12, N, world, held) applied at
-    the fixed footholds ``feet`` (4, 3, m, world) of the legs in ``stance``. The leg states
-    q_L (of the chart model) follow from the pose and the footholds by the generated inverse
-    kinematics of eq. 3 at every stage (``Hrom.foothold_dynamics``), so the foot Jacobians
-    J_i(q_d) of ``forward_dynamics`` act at the footholds. Swing legs carry no force.
+    over a step, held: the fans' thrusts (12, N) applied at the thrusters, and foot forces
+    ``lam`` (12, N, world) applied at the fixed footholds ``feet`` (4, 3, m, world) of the legs
+    in ``stance``; swing legs carry no force. The thrusts are held in ``frame``:
+
+    - "fan" (body-fixed fans, the physical choice): each fan's thrust in its own frame, turning
+      with the body during the step; at every RK4 stage the generated
+      ``foothold_state_derivative`` rotates them to the world (``fan_generalized_force``) and
+      applies the foot forces at the footholds as at points of the body;
+    - "world" (free-direction fans, the model before fans had axes): world forces, u_e =
+      B_t(q) f_t at every stage through the generated ``foothold_dynamics``, whose leg states
+      q_L follow from the pose and the footholds by the inverse kinematics of eq. 3, so the foot
+      Jacobians J_i(q_d) of ``forward_dynamics`` act at the footholds. (The two apply the same
+      foot forces: J_i's body columns at fixed q_L are those of the foothold as a body point.)
     """
 
     def __init__(self, params: HuskyParams | None = None, slope: float = 0.0, emitter: str = "sympy") -> None:
@@ -51,6 +60,7 @@ class HromPlant:
             inertia=self.r_bc.T @ p.inertia @ self.r_bc,
             hip_offsets=p.hip_offsets @ self.r_bc,
             thruster_offsets=p.thruster_offsets @ self.r_bc,
+            thruster_axes=p.thruster_axes @ self.r_bc,
         )
         self.model = Hrom(chart, emitter)
         self._hips_c = np.array(chart.hip_offsets, dtype=float)
@@ -95,35 +105,49 @@ class HromPlant:
     def integrate(
         self,
         x: np.ndarray,
-        f_t: np.ndarray,
+        thrust: np.ndarray,
         lam: np.ndarray,
         feet: np.ndarray,
         stance: tuple[int, ...],
         dt: float,
         n_steps: int,
+        frame: str = "world",
     ) -> np.ndarray:
-        """``n_steps`` RK4 steps of ``dt`` (s) with ``f_t`` and ``lam`` held; returns the new state.
+        """``n_steps`` RK4 steps of ``dt`` (s) with ``thrust`` (12, N, in ``frame``: "world" or
+        "fan", see the class docstring) and ``lam`` held; returns the new state.
 
-        Only the legs in ``stance`` (indices 0-3, FR, HR, FL, HL) are solved for; the others
-        carry no force (their entries of ``lam`` must be zero) and their feet are put at their
-        nominal place under the hip in the pose at the start (at leg length y0), so that their
-        kinematics is regular over the step whatever ``feet`` holds for them. Raises ValueError
-        (from the generated code) if a stage state is not finite.
+        Only the legs in ``stance`` (indices 0-3, FR, HR, FL, HL) carry force (the others' entries
+        of ``lam`` must be zero); with ``frame="world"`` their feet are put at their nominal place
+        under the hip in the pose at the start (at leg length y0), so that their kinematics is
+        regular over the step whatever ``feet`` holds for them. Raises ValueError (from the
+        generated code) if a stage state is not finite.
         """
-        model = self.model
-        # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
-        # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
-        fdyn, par = model.kernel("foothold_dynamics"), model.parameter_vector
-        f_t = np.ascontiguousarray(f_t, dtype=float)
+        model, par = self.model, self.model.parameter_vector
+        thrust = np.ascontiguousarray(thrust, dtype=float)
         lam = np.ascontiguousarray(lam, dtype=float)
         footholds = np.array(feet, dtype=float).reshape(4, 3)
-        rot = self.chart_rotation(x)
-        for i in set(range(4)) - set(stance):
-            footholds[i] = x[:3] + rot @ (self._hips_c[i] - [0.0, 0.0, self.params.vlip_height])
-        footholds = footholds.ravel()
+        if frame == "fan":
+            # Hot path: one generated kernel per RK4 stage on the whole state, called without the
+            # method wrapper.
+            xdot = model.kernel("foothold_state_derivative")
+            u, footholds = np.concatenate([lam, thrust]), footholds.ravel()
+            return rk4_first_order(
+                lambda s: xdot(s, u, footholds, par), np.array(x, dtype=float), float(dt), n_steps
+            )
+        if frame == "world":
+            # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
+            # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
+            fdyn = model.kernel("foothold_dynamics")
+            rot = self.chart_rotation(x)
+            for i in set(range(4)) - set(stance):
+                footholds[i] = x[:3] + rot @ (self._hips_c[i] - [0.0, 0.0, self.params.vlip_height])
+            footholds = footholds.ravel()
 
-        def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-            return fdyn(q, v, f_t, footholds, lam, par)
+            def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+                return fdyn(q, v, thrust, footholds, lam, par)
 
-        q, v = rk4_step(accel, np.array(x[:6], dtype=float), np.array(x[6:], dtype=float), float(dt), n_steps)
-        return np.concatenate([q, v])
+            q, v = rk4_step(
+                accel, np.array(x[:6], dtype=float), np.array(x[6:], dtype=float), float(dt), n_steps
+            )
+            return np.concatenate([q, v])
+        raise ValueError(f"frame: expected 'fan' or 'world', got {frame!r}")

@@ -315,3 +315,20 @@ def rk4_step(accel: Callable[[T, T], T], q: T, v: T, h: float, steps: int = 1) -
         q = q + h6 * (v + 2.0 * (v2 + v3) + v4)
         v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
     return q, v
+
+
+def rk4_first_order(deriv: Callable[[T], T], x: T, h: float, steps: int = 1) -> T:
+    """``steps`` classical RK4 steps of ``h`` (s) of the first-order system xdot = deriv(x): the
+    same method as ``rk4_step`` (on x = [q, v] it does the same operations, so the same result to
+    the last bit), for a ``deriv`` that takes the whole state, as the generated
+    ``foothold_state_derivative`` of the HROM plant does. Hot path: half the array operations of
+    ``rk4_step`` wrapped around such a ``deriv``. Returns x at t + steps h.
+    """
+    hh, h6 = 0.5 * h, h / 6.0
+    for _ in range(steps):
+        k1 = deriv(x)
+        k2 = deriv(x + hh * k1)
+        k3 = deriv(x + hh * k2)
+        k4 = deriv(x + h * k3)
+        x = x + h6 * (k1 + 2.0 * (k2 + k3) + k4)
+    return x

@@ -49,9 +49,11 @@ COLUMN_DOC = {
     "phi_, gamma_, l_": "leg states (eq. 2): rad, rad, m",
     "leg_margin_<leg>": "least margin to the leg limits, min(l - l_min, l_max - l, a_max - |phi|,"
     " a_max - |gamma|), m or rad (< 0: violated)",
-    "thrust_<k>_x/y/z, _norm": "thruster force, N, world, and its magnitude",
-    "thrust_needed_max": "largest thruster force the minimum-norm allocation of the desired wrench needs, N",
-    "thrust_saturated": "1 if the desired wrench was beyond the thrust limit",
+    "thrust_<k>_x/y/z, _norm": "fan k's force, N, world, at the sample, and its magnitude",
+    "thrust_<k>_angle": "angle of fan k's force from its axis (R_WB thruster_axes[k]), rad",
+    "thrust_needed_max": "largest fan thrust the desired wrench asks for whatever the limit, N (the"
+    " minimum-norm allocation; body-fixed fans outside their cones: the allocation within them)",
+    "thrust_saturated": "1 if the desired wrench was beyond the fans (their limit or cones)",
     "alloc_": "thrust-allocation: max |residual| (N, N m), QP iterations (0: closed form), wall time (us)",
     "thrust_F_s_": "thrusters' total desired force, N, slope frame (x, z: eq. 10's F_x, F_y)",
     "wrench_": "thrusters' desired wrench about the COM, N and N m, world",
@@ -74,7 +76,7 @@ def hrom_columns() -> list[str]:
         cols += [f"phi_{leg}", f"gamma_{leg}", f"l_{leg}"]
     cols += [f"leg_margin_{leg}" for leg in LEGS]
     for k in LEGS:
-        cols += [f"thrust_{k}_x", f"thrust_{k}_y", f"thrust_{k}_z", f"thrust_{k}_norm"]
+        cols += [f"thrust_{k}_x", f"thrust_{k}_y", f"thrust_{k}_z", f"thrust_{k}_norm", f"thrust_{k}_angle"]
     cols += ["thrust_needed_max", "thrust_saturated", "alloc_residual", "alloc_iterations", "alloc_solve_us"]
     cols += ["thrust_F_s_x", "thrust_F_s_y", "thrust_F_s_z"]
     cols += ["wrench_F_x", "wrench_F_y", "wrench_F_z", "wrench_tau_x", "wrench_tau_y", "wrench_tau_z"]

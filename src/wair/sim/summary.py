@@ -14,7 +14,9 @@ Checks (``VLIP_CHECKS``, ``HROM_CHECKS``): "mpc" (an MPC step not solved), "fric
 |lambda_x| > mu lambda_y; HROM: a foot outside its exact cone, or the feet unable to realise
 the MPC's force and COP), "force_bounds" (VLIP: a force outside the MPC's bounds), "thrust"
 (VLIP: the eq. 10 thrust beyond the four thrusters' sum; HROM: the desired wrench beyond the
-thrusters), "leg_length", "hip_angle", "attitude" (HROM), "tracking" (the COM beyond
+fans, their limit or their cones), "fan_cone" (HROM: a fan's force more than ``FAN_ANGLE_TOL``
+outside its cone about its axis, or beyond its thrust limit), "leg_length", "hip_angle",
+"attitude" (HROM), "tracking" (the COM beyond
 ``Scenario.tracking_bound`` from the reference along the slope; HROM: or beyond
 ``HromSettings.offset_bound`` off the VLIP's height or plane) and "divergence" (the state left
 the bounded region about the reference, see ``Scenario.diverged``, or the body was lost: the
@@ -39,7 +41,12 @@ if TYPE_CHECKING:
 #: Force tolerance of the constraint checks, N.
 CHECK_TOL = 1e-6
 VLIP_CHECKS = ("mpc", "friction", "force_bounds", "thrust", "tracking", "divergence")
-HROM_CHECKS = ("mpc", "friction", "thrust", "leg_length", "hip_angle", "attitude", "tracking", "divergence")
+HROM_CHECKS = (
+    "mpc", "friction", "thrust", "fan_cone", "leg_length", "hip_angle", "attitude", "tracking", "divergence",
+)  # fmt: skip
+#: How far (rad) a fan's force may leave its cone before "fan_cone" fails (its rounding: the
+#: allocation puts every thrust into its cone).
+FAN_ANGLE_TOL = 1e-9
 REPORTED_ONLY = ("thrust",)
 
 
@@ -287,6 +294,7 @@ def hrom_checks(
         if contact.any()
         else None,
         "thrust": float(1.0 - np.max(log["thrust_needed_max"]) / f_max),
+        "fan_cone": _fan_cone_margin(log, params),
         "leg_length": float(np.min(length_margin) / (l_max - l_min)),
         "hip_angle": float(1.0 - np.max(angles) / a_max),
         "attitude": float(1.0 - np.max(att) / settings.attitude_bound),
@@ -306,11 +314,23 @@ def hrom_checks(
     k = {name: max(_first(flag), 0) for name, flag in flags.items()}  # first violations
     k_f, k_l, k_a, k_t = k["friction"], k["leg_length"], k["hip_angle"], k["tracking"]
     leg_l, leg_a = int(np.argmin(length_margin[k_l])), int(np.argmax(angles[k_a]))
+    fan_angles, fan_norms, k_c = (
+        _columns(log, "thrust_{}_angle"),
+        _columns(log, "thrust_{}_norm"),
+        k["fan_cone"],
+    )
+    leg_c = int(
+        np.argmax(np.maximum(fan_angles[k_c] - params.thruster_deflection, fan_norms[k_c] / f_max - 1))
+    )
     reasons = {
         "mpc": f"MPC step not solved ({log['status'][k['mpc']]}), fallback {log['fallback'][k['mpc']]!r}",
         "friction": f"foot cone margin {np.nanmin(cones[k_f]):.3g} N, residual of the MPC's force and COP "
         f"{log['dist_residual'][k_f]:.3g}",
         "thrust": f"a thruster needs {log['thrust_needed_max'][k['thrust']]:.4g} N, limit {f_max:g} N",
+        "fan_cone": f"fan {LEGS[leg_c]} at {math.degrees(fan_angles[k_c, leg_c]):.6g} deg from its axis "
+        f"({fan_angles[k_c, leg_c] - params.thruster_deflection:.3g} rad beyond its cone of "
+        f"{math.degrees(params.thruster_deflection):g} deg), {fan_norms[k_c, leg_c]:.6g} N "
+        f"(limit {f_max:g} N)",
         "leg_length": f"leg {LEGS[leg_l]} length {lengths[k_l, leg_l]:.4g} m outside "
         f"[{l_min:g}, {l_max:g}] m",
         "hip_angle": f"leg {LEGS[leg_a]} hip angle {math.degrees(angles[k_a, leg_a]):.1f} deg beyond "
@@ -322,6 +342,16 @@ def hrom_checks(
         f"{settings.offset_bound:g} m)",
     }
     return margins, reasons
+
+
+def _fan_cone_margin(log: dict, params: HuskyParams) -> float:
+    """The least of 1 - angle / deflection (free-direction fans: none) and 1 - |t| / T_max."""
+    norms = _columns(log, "thrust_{}_norm")
+    margin = 1.0 - float(np.max(norms)) / params.thruster_max_thrust
+    if params.thruster_deflection < math.pi:
+        angles = _columns(log, "thrust_{}_angle")
+        margin = min(margin, 1.0 - float(np.max(angles)) / max(params.thruster_deflection, FAN_ANGLE_TOL))
+    return margin
 
 
 def _hrom_attitude(log: dict, settings) -> dict:
@@ -374,16 +404,32 @@ def _hrom_legs_and_feet(log: dict, params: HuskyParams, mu: float) -> dict:
 
 
 def _hrom_thrust(log: dict, params: HuskyParams, saturated_steps: int) -> dict:
+    """The fans: their model, the thrust and angles used, what the task needed and saturation.
+
+    A step where no thrust within the fans' cones realises the desired wrench needs inf
+    (``cone_limited_steps`` counts them): ``needed_max_N`` is the largest finite need (null if
+    none), ``needed_median_N`` and ``needed_over_limit`` null if inf."""
     f_max = params.thruster_max_thrust
-    norms = _columns(log, "thrust_{}_norm")
+    norms, angles = _columns(log, "thrust_{}_norm"), _columns(log, "thrust_{}_angle")
+    free = params.thruster_deflection >= math.pi
     total = sum(np.column_stack([log[f"thrust_{leg}_{a}"] for a in "xyz"]) for leg in LEGS)
     needed = log["thrust_needed_max"]
     return {
         "limit_per_thruster_N": f_max,
+        "fan_model": {
+            "axes_body": np.asarray(params.thruster_axes).tolist(),
+            "deflection_deg": math.degrees(params.thruster_deflection),
+            "max_thrust_N": f_max,
+            "model": "free direction" if free else "body-fixed",
+            "held_in": "world" if free else "fan frames",
+        },
+        "max_angle_deg": finite(np.degrees(np.nanmax(angles))) if np.isfinite(angles).any() else None,
         "max_per_thruster_N": float(norms.max()),
-        "needed_max_N": float(np.max(needed)),
-        "needed_median_N": float(np.median(needed)),
-        "needed_over_limit": float(np.max(needed) / f_max),
+        "total_median_N": float(np.median(norms.sum(axis=1))),
+        "needed_max_N": stats(needed)["max"],
+        "needed_median_N": finite(np.median(needed)),
+        "needed_over_limit": finite(np.max(needed) / f_max),
+        "cone_limited_steps": int(np.sum(np.isinf(needed))),
         "saturated_steps": int(saturated_steps),
         "saturated_fraction": float(saturated_steps / max(len(needed), 1)),
         "max_total_N": float(np.linalg.norm(total, axis=1).max()),

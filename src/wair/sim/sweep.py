@@ -62,12 +62,37 @@ def parse_slopes(text: str) -> list[float]:
     return slopes
 
 
+def static_minimum(scenario: Scenario) -> dict:
+    """The least thrust a climb of ``scenario`` needs at all (``wair.statics.ClimbStatics``): its
+    slope, mu and robot (the fans' axes, deflection and T_max), on the closed loop's stance (the
+    diagonal pair FR+HL), each foot pressing with at least half the MPC's ``lambda_min``, the
+    posture's pitch searched within the leg limits (roll held at 0, as the posture law does).
+    JSON-ready: N, deg; null where no thrust holds the robot."""
+    from ..statics import ClimbStatics, StaticsSettings
+
+    statics = ClimbStatics(
+        scenario.husky_params(), settings=StaticsSettings(lambda_min=scenario.lambda_min / 2)
+    )
+    r = statics.solve(scenario.slope, scenario.mu, "pair")
+    pitch = None if r.posture_pitch is None else math.degrees(r.posture_pitch)
+    return {
+        "stance": "pair",
+        "min_total_thrust_N": r.min_total_thrust_N if math.isfinite(r.min_total_thrust_N) else None,
+        "min_max_fan_thrust_N": r.min_max_fan_thrust_N if math.isfinite(r.min_max_fan_thrust_N) else None,
+        "feasible": r.feasible,
+        "posture_pitch_deg": pitch,
+    }
+
+
 def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None) -> dict:
-    """The summary of ``scenario`` on ``plant`` ("vlip" or "hrom", with the HROM's ``settings``)."""
+    """The summary of ``scenario`` on ``plant`` ("vlip" or "hrom", with the HROM's ``settings``);
+    on the HROM with its ``static_minimum`` in ``summary["hrom"]["static_minimum"]``."""
     if plant == "hrom":
         from .hrom import run_hrom
 
-        return run_hrom(scenario, settings, compare_vlip=False).summary
+        summary = run_hrom(scenario, settings, compare_vlip=False).summary
+        summary["hrom"]["static_minimum"] = static_minimum(scenario)
+        return summary
     from .vlip import simulate
 
     return simulate(scenario).summary
