@@ -126,3 +126,10 @@ def test_workers_die_with_their_parent() -> None:
         if parent.poll() is None:
             parent.kill()
             parent.wait()
+
+
+def test_the_cli_offers_the_plants_of_the_one_table():
+    from wair import cli
+    from wair.sim.plants import PLANTS
+
+    assert cli.PLANT_NAMES == tuple(PLANTS)

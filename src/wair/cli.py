@@ -53,7 +53,8 @@ from .report.folder import OutputDir, OutputFolderError
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
-PLANTS = ("vlip", "hrom")
+#: The plants of ``wair.sim.plants.PLANTS`` (kept here so that ``--help`` imports no simulator).
+PLANT_NAMES = ("vlip", "hrom")
 
 
 class UsageError(Exception):
@@ -138,7 +139,7 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:
         default=defaults.qp_form,
         help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
     )
-    p.add_argument("--plant", choices=PLANTS, default="vlip", help="plant model (hrom: wair.sim.hrom)")
+    p.add_argument("--plant", choices=PLANT_NAMES, default="vlip", help="plant model (hrom: wair.sim.hrom)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -189,9 +190,11 @@ def _add_design_parser(sub) -> None:
 def _hrom(run) -> str:
     """The HROM's own figures of a run's summary, for the report line."""
     h = run.summary["hrom"]
+    needed = h["thrust"]["needed_max_N"]  # None: no thrust within the fans' cones met the need
     return (
         f"attitude error max {h['attitude']['max_error_deg']:.1f} deg, thrust needed max "
-        f"{h['thrust']['needed_max_N']:.1f} N of {h['thrust']['limit_per_thruster_N']:g} N, "
+        f"{'beyond the cones' if needed is None else f'{needed:.1f} N'} of "
+        f"{h['thrust']['limit_per_thruster_N']:g} N, "
         f"fans' weight share {h['thrust']['weight_share_mean']:.3f}"
     )
 
@@ -236,23 +239,15 @@ def _report(out: Path, t_wall: float, summary: dict | None = None, prog: str = "
 # ---------------------------------------------------------------------------------- commands
 def cmd_simulate(args) -> int:
     from .report import outputs
+    from .sim.plants import PLANTS
 
     scenario = _scenario(args, args.slope, args.mu)
     out = OutputDir(args.out)
     t0 = time.perf_counter()
     with out as tmp:
-        if args.plant == "hrom":
-            from .sim.hrom import run_hrom
-
-            run = run_hrom(scenario, progress=Progress("hrom simulate"))
-            t_fig = time.perf_counter()
-            outputs.write_hrom_run(run, tmp, not args.no_figures, Progress("figures "))
-        else:
-            from .sim.vlip import simulate
-
-            run = simulate(scenario, progress=Progress("simulate"))
-            t_fig = time.perf_counter()
-            outputs.write_run(run, tmp, not args.no_figures, Progress("figures "))
+        run = PLANTS[args.plant](scenario, Progress(f"{args.plant} simulate"))
+        t_fig = time.perf_counter()
+        outputs.WRITERS[args.plant](run, tmp, not args.no_figures, Progress("figures "))
         s, st = run.summary, run.summary["solve_time_us"]
         verdict = "succeeded" if s["success"] else f"FAILED ({s['failure']['constraint']})"
         print(

@@ -194,6 +194,10 @@ def feasibility_row(summary: dict) -> dict:
     }
 
 
+#: plant name (``summary["plant"]``) -> what its run writes: ``writer(run, out_dir, figures, progress)``.
+WRITERS = {"vlip": write_run, "hrom": write_hrom_run}
+
+
 def write_sweep(summaries: Sequence[dict], out_dir: str | Path, title: str = "") -> list[Path]:
     """``sweep.csv``, ``sweep.json`` and ``sweep.png`` of a sweep's summaries into ``out_dir``
     (existing); for HROM summaries also ``hrom_feasibility.csv``, ``.json`` and ``.png``."""

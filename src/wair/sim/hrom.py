@@ -62,32 +62,12 @@ from ..geometry import euler_zyx, rot_y, slope_rotation
 from .gait import DiagonalGait
 from .plant import HromPlant
 from .scenario import Scenario, cop_rule, rk4_step
-from .schema import LOG_COLUMNS, hrom_columns
+from .schema import LOG_COLUMNS, LoopResult, hrom_columns
 from .summary import FAN_ANGLE_TOL, HROM_CHECKS, hrom_summary
 from .vlip import Run, simulate
 
 #: The checks a loop flags per row (all but "divergence", which is the stop).
 _FLAGGED = HROM_CHECKS[:-1]
-
-
-@dataclass
-class LoopResult:
-    """What ``closed_loop`` returns.
-
-    ``log``: column -> array, one row per MPC step (state at t, input held over [t, t + dt]),
-    columns ``LOG_COLUMNS`` then ``hrom_columns()``; ``flags``: check -> bool per row (the checks
-    of ``HROM_CHECKS`` but "divergence"); ``stop``: (time (s), why) the run was stopped because
-    the body was lost, or None if it ran to the end; ``steps``: gait steps taken;
-    ``wall_time_s``; ``timings``: wall time (s) spent in the MPC, the controller (distribution,
-    wrench, allocation), the plant (RK4) and the rest (gait, legs, checks, log).
-    """
-
-    log: dict[str, np.ndarray]
-    flags: dict[str, np.ndarray]
-    stop: tuple[float, str] | None
-    steps: int
-    wall_time_s: float
-    timings: dict[str, float]
 
 
 def leg_margins(legs: list[float], length_min: float, length_max: float, angle_max: float) -> list[float]:

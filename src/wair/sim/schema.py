@@ -1,4 +1,5 @@
-"""The columns of the logs of both runs, their types, units and frames.
+"""The shapes of a run's data: the columns of the logs of both runs (types, units and frames)
+and the HROM loop's result.
 
 A log is a dict column name -> array with one row per MPC step: the state at the sample time
 t, the inputs held over [t, t + dt]. The VLIP run's log has ``LOG_COLUMNS``; the HROM run's
@@ -6,6 +7,10 @@ has ``LOG_COLUMNS`` (for the HROM's COM along the slope) followed by ``hrom_colu
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
 
 from ..params import LEGS
 
@@ -82,3 +87,23 @@ def hrom_columns() -> list[str]:
     cols += ["wrench_F_x", "wrench_F_y", "wrench_F_z", "wrench_tau_x", "wrench_tau_y", "wrench_tau_z"]
     cols += ["vlip_pred_x", "vlip_pred_error"]
     return cols
+
+
+@dataclass
+class LoopResult:
+    """What ``closed_loop`` returns.
+
+    ``log``: column -> array, one row per MPC step (state at t, input held over [t, t + dt]),
+    columns ``LOG_COLUMNS`` then ``hrom_columns()``; ``flags``: check -> bool per row (the checks
+    of ``HROM_CHECKS`` but "divergence"); ``stop``: (time (s), why) the run was stopped because
+    the body was lost, or None if it ran to the end; ``steps``: gait steps taken;
+    ``wall_time_s``; ``timings``: wall time (s) spent in the MPC, the controller (distribution,
+    wrench, allocation), the plant (RK4) and the rest (gait, legs, checks, log).
+    """
+
+    log: dict[str, np.ndarray]
+    flags: dict[str, np.ndarray]
+    stop: tuple[float, str] | None
+    steps: int
+    wall_time_s: float
+    timings: dict[str, float]

@@ -28,15 +28,12 @@ force, and the run shows what that costs. Force checks have a tolerance of ``CHE
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..params import LEGS, HuskyParams
 from .scenario import SPEED_ERROR_MAX, Scenario
-
-if TYPE_CHECKING:
-    from .hrom import LoopResult
+from .schema import LoopResult
 
 #: Force tolerance of the constraint checks, N.
 CHECK_TOL = 1e-6

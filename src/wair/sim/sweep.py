@@ -24,9 +24,9 @@ from dataclasses import asdict
 from multiprocessing import get_context
 
 from ..control.hrom import HromSettings
+from .plants import PLANTS
 from .scenario import Scenario
 
-PLANTS = ("vlip", "hrom")
 #: How often (s) a worker checks that its parent is alive.
 PARENT_POLL_S = 0.2
 
@@ -93,9 +93,7 @@ def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None
         summary = run_hrom(scenario, settings, compare_vlip=False).summary
         summary["hrom"]["static_minimum"] = static_minimum(scenario)
         return summary
-    from .vlip import simulate
-
-    return simulate(scenario).summary
+    return PLANTS[plant](scenario).summary
 
 
 def _worker(plant: str, fields: dict, settings: dict | None) -> dict:
@@ -124,7 +122,7 @@ def run_sweep(
     (default: one per core; ``jobs=1`` runs them here, one after the other). ``progress(done,
     total)`` after each run; ``settings``: the HROM controller's (default ``HromSettings()``)."""
     if plant not in PLANTS:
-        raise ValueError(f"plant: expected one of {PLANTS}, got {plant!r}")
+        raise ValueError(f"plant: expected one of {tuple(PLANTS)}, got {plant!r}")
     scenarios = list(scenarios)
     for s in scenarios:
         if not isinstance(s, Scenario):
