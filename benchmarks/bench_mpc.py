@@ -6,15 +6,15 @@ All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 
    solutions from quadprog (a dual active-set method, exact to rounding on these small
    strictly convex QPs; DAQP, another exact active-set method, is held against it).
 2. One whole MPC step through the wair API: the run's 1000 ``Mpc.solve(x0, x_ref, x_cop)``
-   calls replayed through a fresh ``Mpc`` (QP data update + solve + checks + u_0; the dense
-   form at this horizon is solved by DAQP, the sparse one by ProxSuite, ``wair.control.mpc``),
+   calls replayed through a fresh ``Mpc`` (QP data update + ProxSuite solve + certificate +
+   checks + u_0, ``wair.control.mpc``),
    timed by ``MpcResult.solve_time_us``; ``PASSES`` passes, the median of their medians and
    of their 99th percentiles (the machine is shared and noisy; a single pass's p99 is its
    tenth-largest of 1000 samples). The first call (QP construction and a cold solve) is
    reported apart. Accuracy: the largest |u_0 - u_0,exact| over the sequence.
-3. The same recorded QPs given to wair's two solver objects (``wair.control.qp``: DAQP as
-   ``ActiveSetQp``, ProxSuite dense as ``ProxQp`` with the MPC's settings, warm-started and
-   with its certificate), ProxSuite cold one-shot, quadprog, OSQP (warm-started, polished),
+3. The same recorded QPs given to wair's solver object (``wair.control.qp.ProxQp``: ProxSuite
+   dense with the MPC's settings, warm-started and with its certificate), ProxSuite cold one-shot,
+   DAQP (cold, the exact rescue's solver), quadprog, OSQP (warm-started, polished),
    PIQP (dense, warm object) and Clarabel (one-shot): only the solver call and the extraction
    of the solution are timed (Python wrapper included: that is how wair would call them).
    Tolerances as tight as each solver takes (1e-9 where it has one); agreement against the
@@ -161,18 +161,6 @@ def solver_proxsuite_warm(relin):
         return q.x[:2].copy(), q.iterations, ok
 
     return fn
-
-
-def solver_active_set(k, qp, st):
-    from wair.control.qp import ActiveSetQp, QpSettings
-
-    if k == 0:
-        st["q"] = ActiveSetQp(QpSettings())
-        st["q"].init(qp.H, qp.g, None, None, qp.C, qp.l, qp.u, qp.lb, qp.ub)
-    q = st["q"]
-    q.update(H=qp.H, g=qp.g)
-    ok = q.solve() == "solved"
-    return q.x[:2].copy(), q.iterations, ok
 
 
 def solver_proxsuite_cold(k, qp, st):
@@ -459,7 +447,6 @@ def main() -> None:
 
     print("solvers on the recorded sequence ...", flush=True)
     solvers = [
-        ("DAQP, cold (wair's dense form: ActiveSetQp)", solver_active_set),
         ("ProxSuite dense, warm, certified (wair's ProxQp, MPC settings)", solver_proxsuite_warm(relin)),
         ("ProxSuite dense, cold one-shot", solver_proxsuite_cold),
         ("DAQP (Python, direct)", solver_daqp),

@@ -18,8 +18,7 @@ from .qp import QpSettings
 
 QP_FORMS = ("dense", "sparse")
 LINEARISE_ABOUT = ("cop", "state")
-# Up to this horizon the condensed QP is solved by the active-set method and the sparse one by
-# ProxSuite with the one-step settings (_PROXIMAL); beyond, ProxSuite with its defaults.
+# Up to this horizon ProxSuite gets the one-step settings (_PROXIMAL); beyond, its defaults.
 SMALL_HORIZON = 10
 MAX_HORIZON = 1000  # steps; the condensed QP's dense matrices grow with its square
 
