@@ -49,17 +49,6 @@ FEASIBILITY_COLUMNS = (
 )  # fmt: skip
 
 
-def _scaled(progress: Progress, lo: float, hi: float) -> Progress:
-    """A progress(done, total) that maps a sub-task onto [lo, hi] of a 0-100 bar."""
-    if progress is None:
-        return None
-
-    def report(done: int, total: int) -> None:
-        progress(int(round(100 * (lo + (hi - lo) * done / max(total, 1)))), 100)
-
-    return report
-
-
 def write_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
     """A VLIP run (``wair.sim.vlip.Run``) into ``out_dir`` (existing): log, summary, figures."""
     out = Path(out_dir)
