@@ -11,7 +11,7 @@ from reference import leg_ik
 
 import wair
 from wair.control import contact, hrom
-from wair.geometry import rot_y
+from wair.geometry import footholds, rot_y
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def _extremes_by_numpy_ik(params, pitch: float, stride: float):
     hips, y0 = params.hip_offsets, params.vlip_height
     worst_a, l_min, l_max = 0.0, math.inf, 0.0
     for pair in hrom.STANCE_PAIRS:
-        feet = hrom.footholds(hips, y0, pitch, stride, 0.0, pair)
+        feet = footholds(hips, y0, pitch, stride, 0.0, pair)
         for offset in (-0.5 * stride, 0.0, 0.5 * stride):
             d = (feet - [offset, 0.0, y0]) @ rot_y(pitch) - hips[list(pair)]
             q = leg_ik(d)

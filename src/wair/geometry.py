@@ -126,3 +126,33 @@ def cone_margin(forces: np.ndarray, mu: float) -> np.ndarray:
     """
     forces = np.asarray(forces, dtype=float)
     return mu * forces[..., 2] - np.hypot(forces[..., 0], forces[..., 1])
+
+
+def footholds(
+    hips: np.ndarray, y0: float, pitch: float, stride: float, x_cop: float, legs, roll: float = 0.0
+) -> np.ndarray:
+    """Footholds (n, 3, m, slope frame S) of the stance ``legs`` (leg indices) around ``x_cop``.
+
+    ``hips`` (4, 3): hip offsets l_h (body frame, m); the body at COM height ``y0`` over the
+    slope, turned from the slope-aligned pose by ``R = rotation_zyx([roll, pitch, 0])`` (rad:
+    pitch about S-y, then roll). Each foot starts under its hip along the slope normal, the
+    stance's midpoint at ``x_cop``; for a pair taking a step of ``stride`` (m), the front foot
+    then moves by ``delta`` and the hind one by ``-delta`` (the midpoint stays),
+    ``delta = (stride / 2) (H_f - H_h) / (H_f + H_h)`` with H the hips' heights over the slope:
+    the COM swings +-stride/2 about the COP, and this gives the lower (pitched-down) hip the
+    shorter swing, so that both legs sweep the same angle. The one foothold rule of the gait,
+    the posture limits and the statics.
+    """
+    r = rotation_zyx((roll, pitch, 0.0))
+    h = hips[list(legs)]
+    hx = h[:, 0] * r[0, 0] + h[:, 1] * r[0, 1] + h[:, 2] * r[0, 2]  # (R l_h)_x
+    x = x_cop + hx - hx.mean()
+    if stride:
+        if len(h) != 2:
+            raise ValueError(f"legs: a step of {stride} m moves a pair of feet, got {len(h)} legs")
+        heights = y0 + (h[:, 0] * r[2, 0] + h[:, 1] * r[2, 1] + h[:, 2] * r[2, 2])
+        front, hind = (0, 1) if hx[0] >= hx[1] else (1, 0)
+        delta = 0.5 * stride * (heights[front] - heights[hind]) / (heights[front] + heights[hind])
+        x[front] += delta
+        x[hind] -= delta
+    return np.column_stack([x, h[:, 1], np.zeros(len(h))])

@@ -13,7 +13,7 @@ forces in N on the robot, positions in m from the COM:
   ``|t_i| <= T_i <= T_max``. A cone wider than a half-space (deflection in (90, 180) deg) is not
   convex: it is taken as the half-space (conservative); 180 deg is the free-direction force;
 - the posture: the COM at y0 (``vlip_height``) over the slope, the body at ``R_SB = Ry(pitch)
-  Rx(roll)`` from the slope-aligned pose, the feet where ``wair.control.hrom.footholds`` puts them
+  Rx(roll)`` from the slope-aligned pose, the feet where ``wair.geometry.footholds`` puts them
   at mid-stance (stride 0): under the hips along the slope normal, at the hips' body y, their x
   centroid under the COM; every stance leg's hip angles and length within husky.toml's limits
   (the generated ``Hrom.leg_states_from_footholds``).
@@ -48,7 +48,7 @@ from scipy import sparse
 from scipy.optimize import minimize, minimize_scalar
 
 from .dynamics.hrom import Hrom
-from .geometry import rotation_zyx, slope_rotation
+from .geometry import footholds, rotation_zyx, slope_rotation
 from .params import HuskyParams
 
 #: Stances by name: leg indices (FR, HR, FL, HL = 0-3). "pair": one stance of the diagonal gait.
@@ -341,10 +341,10 @@ class ClimbStatics:
             a.astype(float) for a in np.broadcast_arrays(np.atleast_1d(pitch), np.atleast_1d(roll))
         )
         rot = np.stack([rotation_zyx(np.array([r, psi, 0.0])) for psi, r in zip(pitch, roll)])
-        hips_x = np.einsum("bj,lj->bl", rot[:, 0], p.hip_offsets[legs])
-        x = hips_x - hips_x.mean(axis=1, keepdims=True)
-        y = np.broadcast_to(p.hip_offsets[legs, 1], x.shape)
-        return _Postures(pitch, roll, rot, np.stack([x, y, np.full(x.shape, -p.vlip_height)], axis=-1))
+        # Mid-stance (no step): the feet under the hips around the COM, relative to the COM.
+        y0 = p.vlip_height
+        feet = [footholds(p.hip_offsets, y0, psi, 0.0, 0.0, legs, r) for psi, r in zip(pitch, roll)]
+        return _Postures(pitch, roll, rot, np.stack(feet) - [0.0, 0.0, y0])
 
     def legs_fit(self, stance: str, posture: _Postures) -> np.ndarray:
         """(B,) bool: every leg of ``stance`` within the hip-angle and leg-length limits in the

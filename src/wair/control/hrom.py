@@ -5,7 +5,7 @@ Everything below the VLIP MPC (``wair.Mpc``) in the stack of ``wair.sim.hrom``:
 1. ``wair.control.contact``: the foot forces (``ForceDistribution``) and thruster forces
    (``ThrustAllocator``) that realise the MPC's wrench;
 2. ``AttitudeLaw``: a PD on SO(3) to a target attitude, and ``posture_pitch`` /
-   ``footholds`` / ``posture_limits``: the target (thrust vectoring by posture) and the leg
+   ``posture_limits`` (on ``wair.geometry.footholds``): the target (thrust vectoring by posture) and the leg
    geometry that bounds it;
 3. ``HromController``: 1-2 put together under the MPC, one call per MPC step.
 
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dynamics.hrom import Hrom
-from ..geometry import cross, moment, rot_y, rotation_log, slope_rotation
+from ..geometry import cross, footholds, moment, rot_y, rotation_log, slope_rotation
 from .contact import Allocation, Distribution, ForceDistribution, ThrustAllocator
 
 #: The stance pairs of the diagonal gait (leg indices FR, HR, FL, HL = 0-3): FR+HL, FL+HR.
@@ -95,30 +95,6 @@ def posture_pitch(centroid: np.ndarray, force_s: np.ndarray, moment_y: float, ne
     roots = [-delta + c, -delta - c]
     roots = [math.remainder(x - near, 2 * math.pi) + near for x in roots]
     return min(roots, key=lambda x: abs(x - near))
-
-
-def footholds(hips: np.ndarray, y0: float, pitch: float, stride: float, x_cop: float, pair) -> np.ndarray:
-    """Footholds (2, 3, m, slope frame) of a stance ``pair`` (two leg indices) around ``x_cop``.
-
-    ``hips`` (4, 3): hip offsets l_h (body frame, m); the body at COM height ``y0`` over the
-    slope, pitched by ``pitch`` (rad) about S-y from the slope-aligned pose. Each foot starts
-    under its hip along the slope normal, the pair's midpoint at ``x_cop``; then the front foot
-    moves by ``delta`` and the hind one by ``-delta`` (the midpoint stays),
-    ``delta = (stride / 2) (H_f - H_h) / (H_f + H_h)`` with H the hips' heights over the
-    slope: the COM swings +-stride/2 about the COP, and this gives the lower (pitched-down)
-    hip the shorter swing, so that both legs sweep the same angle.
-    """
-    c, s = math.cos(pitch), math.sin(pitch)
-    h = hips[list(pair)]
-    hx = h[:, 0] * c + h[:, 2] * s  # (Ry(pitch) l_h)_x
-    hz = -h[:, 0] * s + h[:, 2] * c
-    heights = y0 + hz
-    front, hind = (0, 1) if hx[0] >= hx[1] else (1, 0)
-    delta = 0.5 * stride * (heights[front] - heights[hind]) / (heights[front] + heights[hind])
-    x = x_cop + hx - hx.mean()
-    x[front] += delta
-    x[hind] -= delta
-    return np.column_stack([x, h[:, 1], np.zeros(2)])
 
 
 def stance_extremes(legs: Hrom, pitch: float, stride: float) -> tuple[float, float, float]:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.hrom import footholds
+from ..geometry import footholds
 from ..params import HuskyParams
 
 #: Stance pairs of the two-point-contact gait, leg indices (FR, HR, FL, HL = 0-3): FR+HL, FL+HR.
@@ -18,7 +18,7 @@ class DiagonalGait:
     """Diagonal two-point-contact gait with fixed footholds on the slope.
 
     Step j has the pair ``PAIRS[j % 2]`` in stance on the footholds of
-    ``wair.control.hrom.footholds``: their midpoint is the step's COP ``c`` (S-x, m), each
+    ``wair.geometry.footholds``: their midpoint is the step's COP ``c`` (S-x, m), each
     foot near the point under its hip (along the slope normal) when the COM is over the COP
     with the body in its posture (pitched by psi about S-y from the slope), shifted to even
     the legs' swing. The legs are symmetric about the sagittal plane, so the feet's lateral
