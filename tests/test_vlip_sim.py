@@ -381,3 +381,12 @@ def test_ground_force_leaves_a_moment_about_the_com(run):
     log, y0 = run.log, run.scenario.husky_params().vlip_height
     moment = (log["x_cop"] - log["x"]) * log["lambda_y"] - y0 * log["lambda_x"]
     assert 8.9 < np.abs(moment).max() < 9.1
+
+
+def test_the_summary_says_how_many_steps_the_exact_rescue_solved():
+    """Horizon 100 at dt = 0.05 s: ProxSuite cannot reach its tolerance on the condensed QP, the
+    exact rescue solves every step, and the summary (not only the log) says so."""
+    run = wair.simulate(horizon=100, dt=0.05, duration=0.5)
+    rescued = int((run.log["fallback"] == "active_set").sum())
+    assert run.summary["fallbacks"]["active_set"] == rescued == run.summary["steps"]
+    assert run.summary["success"] and run.summary["qp_failures"] == 0

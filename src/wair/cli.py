@@ -143,7 +143,8 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .sim.scenario import MU_MAX, Scenario
+    from .params import MU_MAX
+    from .sim.scenario import Scenario
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
@@ -253,7 +254,8 @@ def cmd_simulate(args) -> int:
         print(
             f"{args.plant.upper()}: {s['steps']} MPC steps in {s['wall_time_s']:.3f} s "
             f"({s['realtime_factor']:.0f}x real time), "
-            f"step median {st['median']:.1f} us, p99 {st['p99']:.1f} us, {s['qp_failures']} QP failures; "
+            f"step median {st['median']:.1f} us, p99 {st['p99']:.1f} us, {s['qp_failures']} QP failures, "
+            f"{s['fallbacks']['active_set']} QPs solved by the exact rescue; "
             f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.2f} mm; "
             + (_hrom(run) + "; " if args.plant == "hrom" else "")
             + verdict
@@ -294,11 +296,23 @@ def _design_numbers(args) -> None:
     """Refuse (UsageError, one line) a design argument out of its range, before anything runs."""
     import math
 
+    from .params import FORCE_MAX, MU_MAX
+
     for option, values, ok, expected in (
-        ("--mu", args.mu, lambda v: v > 0, "friction coefficients > 0"),
+        ("--mu", args.mu, lambda v: 0 < v <= MU_MAX, f"friction coefficients in (0, {MU_MAX:g}]"),
         ("--deflection", args.deflection, lambda v: 0 <= v <= 180, "angles in [0, 180] degrees"),
-        ("--max-thrust", [args.max_thrust], lambda v: v is None or v > 0, "a thrust > 0 per fan, N"),
-        ("--lambda-min", [args.lambda_min], lambda v: v is None or v >= 0, "a normal force >= 0, N"),
+        (
+            "--max-thrust",
+            [args.max_thrust],
+            lambda v: v is None or 0 < v <= FORCE_MAX,
+            "a thrust in (0, 1e5] N",
+        ),
+        (
+            "--lambda-min",
+            [args.lambda_min],
+            lambda v: v is None or 0 <= v <= FORCE_MAX,
+            "a force in [0, 1e5] N",
+        ),
     ):
         for v in values:
             if not ((v is None or math.isfinite(v)) and ok(v)):

@@ -10,6 +10,12 @@ from importlib import resources
 import numpy as np
 
 LEGS = ("FR", "HR", "FL", "HL")
+#: Largest friction coefficient any part of wair accepts: far beyond any real contact (the cone
+#: no longer binds), and small enough that mu times the force bounds stays finite.
+MU_MAX = 10.0
+#: Largest force (N) accepted as a bound or limit anywhere (force bounds, T_max, lambda_min):
+#: ten thousand times the robot's weight.
+FORCE_MAX = 1e5
 
 
 def _defaults() -> tuple[dict, dict]:

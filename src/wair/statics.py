@@ -49,7 +49,7 @@ from scipy.optimize import minimize, minimize_scalar
 
 from .dynamics.hrom import Hrom
 from .geometry import footholds, rotation_zyx, slope_rotation
-from .params import HuskyParams
+from .params import FORCE_MAX, MU_MAX, HuskyParams
 
 #: Stances by name: leg indices (FR, HR, FL, HL = 0-3). "pair": one stance of the diagonal gait.
 STANCES = {"pair": (0, 3), "four": (0, 1, 2, 3)}
@@ -59,6 +59,7 @@ INFEASIBLE = 1e6
 TIE = 1e-7
 _SOLVED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 _INFEASIBLE = (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible)
+_FORCE = f"a force in [0, {FORCE_MAX:g}] N (T_max > 0)"
 
 
 def _real(name: str, value, ok, expected: str) -> float:
@@ -93,7 +94,7 @@ class FanModel:
         if norms.min() < 1e-12:
             raise ValueError(f"FanModel.axes: the axis of fan {int(np.argmin(norms))} has zero length")
         deflection = _real("FanModel.deflection", self.deflection, lambda v: 0 <= v <= math.pi, "[0, pi] rad")
-        thrust = _real("FanModel.max_thrust", self.max_thrust, lambda v: v > 0, "a positive thrust, N")
+        thrust = _real("FanModel.max_thrust", self.max_thrust, lambda v: 0 < v <= FORCE_MAX, _FORCE)
         values = axes / norms[:, None], positions, deflection, thrust
         for name, value in zip(self.__dataclass_fields__, values):
             if isinstance(value, np.ndarray):
@@ -133,7 +134,7 @@ class StaticsSettings:
 
     def __post_init__(self) -> None:
         angle = "an angle in (0, pi/2] rad"
-        _real("StaticsSettings.lambda_min", self.lambda_min, lambda v: v >= 0, "a normal force >= 0, N")
+        _real("StaticsSettings.lambda_min", self.lambda_min, lambda v: 0 <= v <= FORCE_MAX, _FORCE)
         _real("StaticsSettings.pitch_step", self.pitch_step, lambda v: 0 < v <= math.pi / 2, angle)
         _real("StaticsSettings.roll_step", self.roll_step, lambda v: 0 < v <= math.pi / 2, angle)
         ok = lambda v: 0 < v <= self.pitch_step  # noqa: E731
@@ -398,7 +399,7 @@ class ClimbStatics:
         """The least thrust on a ``slope`` (rad, in [0, pi/2]) with friction ``mu`` (> 0) on
         ``stance`` ("pair" or "four")."""
         slope = _real("slope", slope, lambda v: 0 <= v <= math.pi / 2, "an angle in [0, pi/2] rad")
-        mu = _real("mu", mu, lambda v: v > 0, "a positive friction coefficient")
+        mu = _real("mu", mu, lambda v: 0 < v <= MU_MAX, f"a friction coefficient in (0, {MU_MAX:g}]")
         self.grid(stance)
         w, n_s, cap = self.weight, len(STANCES[stance]), self.fans.max_thrust / self.weight * (1 + 1e-6)
         gravity = slope_rotation(slope).T @ np.array([0.0, 0.0, -1.0])  # the weight in S, per unit weight

@@ -37,11 +37,8 @@ import numpy as np
 
 from ..control import mpc as _mpc
 from ..dynamics.vlip import DISCRETISATIONS, Vlip
-from ..params import HuskyParams
+from ..params import FORCE_MAX, MU_MAX, HuskyParams
 
-#: Largest friction coefficient accepted: far beyond any real contact (the cone no longer
-#: binds), and small enough that mu times the force bounds stays finite.
-MU_MAX = 10.0
 #: Largest |speed| (m/s) of the reference and of the initial state: an 8 kg climbing robot does
 #: not run at 10 m/s. A speed error beyond twice that (no admissible start or reference step
 #: has one) is a diverged state.
@@ -51,8 +48,8 @@ SPEED_ERROR_MAX = 2.0 * SPEED_MAX
 POSITION_MAX = 1e4
 #: Stride bounds (m): from a centimetre to ten metres.
 STRIDE_MIN, STRIDE_MAX = 0.01, 10.0
-#: Largest force bound (N) and foot spacing (m) accepted.
-FORCE_MAX, SPACING_MAX = 1e5, 10.0
+#: Largest foot spacing (m) accepted.
+SPACING_MAX = 10.0
 #: Cost weights in [WEIGHT_MIN, WEIGHT_MAX]: beyond, the QP is too ill-conditioned to mean much.
 WEIGHT_MIN, WEIGHT_MAX = 1e-9, 1e12
 #: Largest plant step times the VLIP's fastest rate sqrt(lambda_y_max / (m y0)) (1/s): RK4's

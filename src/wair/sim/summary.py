@@ -209,7 +209,7 @@ def motion_summary(
         "planned_steps": scenario.steps,
         "qp_failures": int(failures.sum()),
         "qp_failure_statuses": {str(k): int(c) for k, c in zip(kinds, counts, strict=True)},
-        "fallbacks": {"plan": int((fb == "plan").sum()), "hold": int((fb == "hold").sum())},
+        "fallbacks": {kind: int((fb == kind).sum()) for kind in ("plan", "hold", "active_set")},
         "relinearisations": int(np.sum(log["relinearised"])),
         "solve_time_us": stats(log["solve_us"]),
         "iterations": {"mean": float(np.mean(log["iterations"])), "max": int(np.max(log["iterations"]))},
