@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-BUILD_INPUTS := pyproject.toml setup.py src/wair/kernels/_ext.c $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
+BUILD_INPUTS := pyproject.toml setup.py $(wildcard src/wair/kernels/*.c src/wair/kernels/*.h) $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
 
 .PHONY: all sim test bench codegen lint format clean
 

@@ -16,8 +16,8 @@ setup(
     ext_modules=[
         Extension(
             "wair.kernels._ext",
-            sources=["src/wair/kernels/_ext.c", *GENERATED],
-            include_dirs=["generated", numpy.get_include()],
+            sources=["src/wair/kernels/_ext.c", "src/wair/kernels/zoh.c", *GENERATED],
+            include_dirs=["generated", "src/wair/kernels", numpy.get_include()],
             extra_compile_args=["-O3", "-fno-math-errno", "-std=c99"],
         )
     ]

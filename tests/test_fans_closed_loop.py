@@ -296,7 +296,7 @@ def test_the_vlip_prediction_transfers_but_for_the_thrust_turning_with_the_body(
     omega = np.column_stack([log["omega_x"], log["omega_y"], log["omega_z"]])
     turn = np.cross(omega, force) @ slope_rotation(SLOPE)[:, 0] * 0.01**3 / (6 * P.mass)
     ok = (log["thrust_saturated"][:-1] == 0) & (log["thrust_saturated"][1:] == 0)
-    err = log["vlip_pred_error"][:-1]
+    err = log["model_pred_error"][:-1]
     assert ok.sum() > 900
     assert np.nanmax(np.abs(err[ok])) > 1e-6  # the turn shows
     assert np.nanmax(np.abs(err[ok] - turn[:-1][ok])) <= 1e-6

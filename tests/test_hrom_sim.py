@@ -350,7 +350,7 @@ def test_vlip_prediction_transfers_exactly_while_the_thrust_fits(free_run) -> No
     log, s = free_run.log, free_run.summary
     assert s["hrom"]["thrust"]["max_angle_deg"] == pytest.approx(65.7, abs=0.1)
     ok = (log["thrust_saturated"][:-1] == 0) & (log["thrust_saturated"][1:] == 0)
-    err = log["vlip_pred_error"][:-1]
+    err = log["model_pred_error"][:-1]
     assert ok.sum() > 100
     assert np.nanmax(np.abs(err[ok])) <= 1e-6
     f_max = wair.HuskyParams().thruster_max_thrust

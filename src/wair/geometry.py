@@ -119,6 +119,12 @@ def slope_rotation(slope: float) -> np.ndarray:
     return rot_y(-slope)
 
 
+def skew(r: np.ndarray) -> np.ndarray:
+    """[r_k]x (n, 3, 3) of points r (n, 3): [r]x f = r x f."""
+    (x, y, z), o = r.T, np.zeros(len(r))
+    return np.stack([[o, -z, y], [z, o, -x], [-y, x, o]]).transpose(2, 0, 1)
+
+
 def cone_margin(forces: np.ndarray, mu: float) -> np.ndarray:
     """Margin of the exact friction cone, N: ``mu f_n - |f_t|`` per force (>= 0 inside).
 

@@ -18,6 +18,15 @@ MU_MAX = 10.0
 FORCE_MAX = 1e5
 
 
+def real_number(name: str, value, ok, expected: str) -> float:
+    """``value`` as a float if it is a finite real number (not a bool) for which ``ok`` holds;
+    else a ValueError naming ``name`` and what was ``expected``: the one check of a number input."""
+    real = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    if not (real and math.isfinite(value) and ok(value)):
+        raise ValueError(f"{name}: expected {expected}, got {value!r}")
+    return float(value)
+
+
 def _defaults() -> tuple[dict, dict]:
     with resources.files("wair").joinpath("data/husky.toml").open("rb") as f:
         data = tomllib.load(f)

@@ -13,28 +13,21 @@ forces in N on the robot, positions in m from the COM:
   ``|t_i| <= T_i <= T_max``. A cone wider than a half-space (deflection in (90, 180) deg) is not
   convex: it is taken as the half-space (conservative); 180 deg is the free-direction force;
 - the posture: the COM at y0 (``vlip_height``) over the slope, the body at ``R_SB = Ry(pitch)
-  Rx(roll)`` from the slope-aligned pose, the feet where ``wair.geometry.footholds`` puts them
-  at mid-stance (stride 0): under the hips along the slope normal, at the hips' body y, their x
-  centroid under the COM; every stance leg's hip angles and length within husky.toml's limits
-  (the generated ``Hrom.leg_states_from_footholds``).
+  Rx(roll)`` from the slope-aligned pose, the feet at mid-stance (``wair.geometry.footholds``,
+  stride 0); every stance leg's hip angles and length within husky.toml's limits.
 
-For a fixed posture this is a second-order cone program, solved by Clarabel (interior point, to
-1e-8) with the true cones in ~0.25 ms: an LP with inscribed pyramids (``scipy.optimize.linprog``)
-needs hundreds of directions per free-direction fan for 1 % and took 0.05-1.2 s a case.
+For a fixed posture this is a second-order cone program, solved by Clarabel (to 1e-8) with the true
+cones in ~0.25 ms (an LP of inscribed pyramids took 0.05-1.2 s a case for 1 %).
 
-The objective is the sum of the fans' thrust magnitudes ``sum_i T_i``, not of their axial parts:
-a fan's effort and its limit are its thrust magnitude, vanes only turn it (an axial sum would
-count a deflected fan at cos(angle) of the thrust it makes); with a fixed axis the two agree. A
-second program gives the least largest fan, ``min max_i T_i`` (the rating a fan needs): the robot
-is ``feasible`` when that is at most T_max, and its least total is then the one with every fan
-within T_max (else without that bound: the total it would take).
+The objective is the sum of the fans' thrust magnitudes ``sum_i T_i`` (a fan's effort and limit;
+vanes only turn it), not of their axial parts. A second program gives the least largest fan,
+``min max_i T_i`` (the rating a fan needs): the robot is ``feasible`` when that is at most T_max,
+and its least total is then the one with every fan within T_max (else the total it would take).
 
-The posture search: the least thrust is piecewise smooth in the pitch, often least at a leg
-limit, so a grid (``ClimbStatics.grid``: ``pitch_step`` through 0 and the legs' exact limits) finds
-the basin and bounded Brent (``scipy.optimize.minimize_scalar``) refines it within a step to
-``pitch_tolerance``: ~15 programs, where a fine grid would take ~1000. ``roll=None`` searches the
-roll too (a grid at ``roll_step``, then Nelder-Mead): 5-20 % less thrust at 40 deg, 6 times the
-cost; the default holds the slope-aligned roll, as the controller's posture law does (pitch only).
+The posture search: a grid (``ClimbStatics.grid``: ``pitch_step`` through 0 and the legs' exact
+limits) finds the basin, bounded Brent refines it within a step to ``pitch_tolerance`` (~15
+programs). ``roll=None`` searches the roll too (grid, then Nelder-Mead): 5-20 % less thrust at 40
+deg for 6 times the cost; the default holds the slope-aligned roll, as the controllers do.
 """
 
 from __future__ import annotations
@@ -48,26 +41,15 @@ from scipy import sparse
 from scipy.optimize import minimize, minimize_scalar
 
 from .dynamics.hrom import Hrom
-from .geometry import footholds, rotation_zyx, slope_rotation
-from .params import FORCE_MAX, MU_MAX, HuskyParams
+from .geometry import footholds, rotation_zyx, skew, slope_rotation
+from .params import FORCE_MAX, MU_MAX, HuskyParams, real_number
 
 #: Stances by name: leg indices (FR, HR, FL, HL = 0-3). "pair": one stance of the diagonal gait.
 STANCES = {"pair": (0, 3), "four": (0, 1, 2, 3)}
-#: What an infeasible posture costs in the posture search, in units of the weight.
-INFEASIBLE = 1e6
-#: Values (units of the weight) this close are equal in the posture search, and this small zero.
-TIE = 1e-7
+INFEASIBLE, TIE = 1e6, 1e-7  # weights: an infeasible posture's cost; closer values are equal (and zero)
 _SOLVED = (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
 _INFEASIBLE = (clarabel.SolverStatus.PrimalInfeasible, clarabel.SolverStatus.AlmostPrimalInfeasible)
 _FORCE = f"a force in [0, {FORCE_MAX:g}] N (T_max > 0)"
-
-
-def _real(name: str, value, ok, expected: str) -> float:
-    """``value`` as a float if it is a finite real number for which ``ok`` holds; else ValueError."""
-    real = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-    if not (real and math.isfinite(value) and ok(value)):
-        raise ValueError(f"{name}: expected {expected}, got {value!r}")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -93,8 +75,10 @@ class FanModel:
         norms = np.linalg.norm(axes, axis=1)
         if norms.min() < 1e-12:
             raise ValueError(f"FanModel.axes: the axis of fan {int(np.argmin(norms))} has zero length")
-        deflection = _real("FanModel.deflection", self.deflection, lambda v: 0 <= v <= math.pi, "[0, pi] rad")
-        thrust = _real("FanModel.max_thrust", self.max_thrust, lambda v: 0 < v <= FORCE_MAX, _FORCE)
+        deflection = real_number(
+            "FanModel.deflection", self.deflection, lambda v: 0 <= v <= math.pi, "[0, pi] rad"
+        )
+        thrust = real_number("FanModel.max_thrust", self.max_thrust, lambda v: 0 < v <= FORCE_MAX, _FORCE)
         values = axes / norms[:, None], positions, deflection, thrust
         for name, value in zip(self.__dataclass_fields__, values):
             if isinstance(value, np.ndarray):
@@ -122,6 +106,8 @@ class StaticsSettings:
     limits (the pitch then spans [-pi/2, pi/2]); with both False and free-direction fans the least
     total is ``W (sin a - mu cos a) / sqrt(1 + mu^2)``. ``pitch_step``, ``roll_step``: the posture
     grid's spacing; ``pitch_tolerance``: the search's. ``roll``: held at this value, or None: searched.
+    ``pitch_range``: None, or (lowest, highest) pitch (rad) a posture may have besides the leg
+    limits: a controller's own posture range (``wair.control.hrom_mpc``: ``posture_limits``).
     """
 
     lambda_min: float = 2.5
@@ -131,16 +117,30 @@ class StaticsSettings:
     roll_step: float = math.radians(20.0)
     pitch_tolerance: float = 1e-3
     roll: float | None = 0.0
+    pitch_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         angle = "an angle in (0, pi/2] rad"
-        _real("StaticsSettings.lambda_min", self.lambda_min, lambda v: 0 <= v <= FORCE_MAX, _FORCE)
-        _real("StaticsSettings.pitch_step", self.pitch_step, lambda v: 0 < v <= math.pi / 2, angle)
-        _real("StaticsSettings.roll_step", self.roll_step, lambda v: 0 < v <= math.pi / 2, angle)
+        if self.pitch_range is not None:
+            pair = tuple(self.pitch_range) if isinstance(self.pitch_range, tuple | list) else ()
+            lo, hi = pair if len(pair) == 2 else (math.nan, math.nan)
+            ok = lambda v: -math.pi / 2 <= v <= math.pi / 2  # noqa: E731
+            real_number("StaticsSettings.pitch_range[0]", lo, ok, "a pitch in [-pi/2, pi/2] rad")
+            real_number(
+                "StaticsSettings.pitch_range[1]", hi, lambda v: ok(v) and v >= lo, "a pitch in [lo, pi/2] rad"
+            )
+            object.__setattr__(self, "pitch_range", (float(lo), float(hi)))
+        real_number("StaticsSettings.lambda_min", self.lambda_min, lambda v: 0 <= v <= FORCE_MAX, _FORCE)
+        real_number("StaticsSettings.pitch_step", self.pitch_step, lambda v: 0 < v <= math.pi / 2, angle)
+        real_number("StaticsSettings.roll_step", self.roll_step, lambda v: 0 < v <= math.pi / 2, angle)
         ok = lambda v: 0 < v <= self.pitch_step  # noqa: E731
-        _real("StaticsSettings.pitch_tolerance", self.pitch_tolerance, ok, "an angle in (0, pitch_step] rad")
+        real_number(
+            "StaticsSettings.pitch_tolerance", self.pitch_tolerance, ok, "an angle in (0, pitch_step] rad"
+        )
         if self.roll is not None:
-            _real("StaticsSettings.roll", self.roll, lambda v: abs(v) < math.pi / 2, "None or |roll| < pi/2")
+            real_number(
+                "StaticsSettings.roll", self.roll, lambda v: abs(v) < math.pi / 2, "None or |roll| < pi/2"
+            )
 
 
 @dataclass(frozen=True)
@@ -186,12 +186,6 @@ class _Postures:
     roll: np.ndarray
     rotation: np.ndarray
     feet: np.ndarray
-
-
-def _skew(r: np.ndarray) -> np.ndarray:
-    """[r_k]x (n, 3, 3) of points r (n, 3): [r]x f = r x f."""
-    (x, y, z), o = r.T, np.zeros(len(r))
-    return np.stack([[o, -z, y], [z, o, -x], [-y, x, o]]).transpose(2, 0, 1)
 
 
 class _Program:
@@ -287,7 +281,7 @@ class _Program:
         a = self._a.copy()
         axes = self.fans.axes @ rotation.T
         if self.moment:
-            a[3:6, : self.i_T] = np.hstack([*_skew(feet), *_skew(self.fans.positions @ rotation.T)])
+            a[3:6, : self.i_T] = np.hstack([*skew(feet), *skew(self.fans.positions @ rotation.T)])
         for entries in (self._axis, self._half):
             if entries is not None:
                 a[entries] = -axes.ravel()
@@ -350,9 +344,14 @@ class ClimbStatics:
     def legs_fit(self, stance: str, posture: _Postures) -> np.ndarray:
         """(B,) bool: every leg of ``stance`` within the hip-angle and leg-length limits in the
         ``posture`` (all True with ``posture_limit=False``), by the generated leg inverse kinematics
-        with the slope frame as the world; the other legs stand under their hips, unchecked."""
+        with the slope frame as the world; the other legs stand under their hips, unchecked. A
+        pitch outside ``pitch_range`` does not fit either."""
+        inside = np.ones(len(posture.pitch), dtype=bool)
+        if self.settings.pitch_range is not None:
+            lo, hi = self.settings.pitch_range
+            inside = (posture.pitch >= lo - 1e-12) & (posture.pitch <= hi + 1e-12)
         if self._legs is None:
-            return np.ones(len(posture.pitch), dtype=bool)
+            return inside
         p, legs, n = self.params, list(STANCES[stance]), len(posture.pitch)
         feet = np.einsum("bij,lj->bli", posture.rotation, p.hip_offsets)
         feet[..., 2] = 0.0
@@ -361,7 +360,8 @@ class ClimbStatics:
         q = np.column_stack([zeros, zeros, zeros + p.vlip_height, posture.roll, posture.pitch, zeros])
         q_leg = self._legs.leg_states_from_footholds(q, feet.reshape(n, 12)).reshape(n, 4, 3)[:, legs]
         return (
-            (np.abs(q_leg[..., :2]).max(axis=(1, 2)) <= p.hip_angle_max)
+            inside
+            & (np.abs(q_leg[..., :2]).max(axis=(1, 2)) <= p.hip_angle_max)
             & (q_leg[..., 2].min(axis=1) >= p.leg_length_min)
             & (q_leg[..., 2].max(axis=1) <= p.leg_length_max)
         )
@@ -398,8 +398,8 @@ class ClimbStatics:
     def solve(self, slope: float, mu: float, stance: str = "pair") -> MinimumThrust:
         """The least thrust on a ``slope`` (rad, in [0, pi/2]) with friction ``mu`` (> 0) on
         ``stance`` ("pair" or "four")."""
-        slope = _real("slope", slope, lambda v: 0 <= v <= math.pi / 2, "an angle in [0, pi/2] rad")
-        mu = _real("mu", mu, lambda v: 0 < v <= MU_MAX, f"a friction coefficient in (0, {MU_MAX:g}]")
+        slope = real_number("slope", slope, lambda v: 0 <= v <= math.pi / 2, "an angle in [0, pi/2] rad")
+        mu = real_number("mu", mu, lambda v: 0 < v <= MU_MAX, f"a friction coefficient in (0, {MU_MAX:g}]")
         self.grid(stance)
         w, n_s, cap = self.weight, len(STANCES[stance]), self.fans.max_thrust / self.weight * (1 + 1e-6)
         gravity = slope_rotation(slope).T @ np.array([0.0, 0.0, -1.0])  # the weight in S, per unit weight

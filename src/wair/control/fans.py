@@ -29,13 +29,14 @@ class FanCone:
     ``modelled = min(deflection, pi/2)`` (conservative). Deflection pi is the free-direction model,
     which ``ThrustAllocator`` keeps as it was (no ``FanCone``).
 
-    The polytope is the convex hull of the origin and of rings of ``CONE_FACES`` (8) points on the
-    sphere ``|t| = t_max``, at azimuths ``2 pi k / 8`` (vertices on the fan's x and y axes, so the
-    sagittal deflection of the default fans is exact) and polar angles ``j modelled / n``,
-    ``j = 0..n``, ``n = ceil(modelled / CAP_BAND)``: 8 side faces through the origin (the pyramid
+    The polytope is the convex hull of the origin and of rings of ``faces`` (default
+    ``CONE_FACES``, 8; the HROM MPC takes 4) points on the
+    sphere ``|t| = t_max``, at azimuths ``2 pi k / faces`` (vertices on the fan's x and y axes, so
+    the sagittal deflection of the default fans is exact) and polar angles ``j modelled / n``,
+    ``j = 0..n``, ``n = ceil(modelled / CAP_BAND)``: ``faces`` side faces through the origin (the pyramid
     inscribed in the cone; for a fixed axis the box holds ``t_x = t_y = 0`` instead, for a
-    half-space ``t_z >= 0``) and ``8 n`` cap facets inscribed in the sphere, with the box
-    ``|t_x|, |t_y| <= t_max sin(modelled)``, ``0 <= t_z <= t_max``. Its worst-case conservatism: at
+    half-space ``t_z >= 0``) and ``faces n`` cap facets inscribed in the sphere, with the box
+    ``|t_x|, |t_y| <= t_max sin(modelled)``, ``0 <= t_z <= t_max``. Its worst-case conservatism (8 faces): at
     mid-face azimuth the deflection reaches ``atan(tan(modelled) cos(pi/8))``, 18.6 deg of 20 and
     42.7 of 45 (exact along the fan's x and y); the thrust magnitude ``capacity`` of t_max at
     worst, 0.991 at 20 deg, 0.963 at 45 deg, 0.921 for a half-space (exact along the axis and at the
@@ -44,6 +45,7 @@ class FanCone:
 
     deflection: float
     t_max: float
+    faces: int = CONE_FACES
 
     @property
     def modelled(self) -> float:
@@ -52,7 +54,7 @@ class FanCone:
     def rows(self, capped: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(C (k, 3), u (k), box lower (3), box upper (3)) of ``C t <= u``: the pyramid, and with
         ``capped`` the cap facets and the range's box."""
-        d, t, n = self.modelled, self.t_max, CONE_FACES
+        d, t, n = self.modelled, self.t_max, self.faces
         mid = [2.0 * math.pi * (k + 0.5) / n for k in range(n)]  # the faces' azimuths
         rows, upper = [], []
         if 0.0 < d < 0.5 * math.pi:

@@ -24,13 +24,18 @@ Frames (SI units, radians; rotations from ``wair.geometry``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..dynamics.hrom import Hrom
 from ..geometry import cross, footholds, moment, rot_y, rotation_log, slope_rotation
 from .contact import Allocation, Distribution, ForceDistribution, ThrustAllocator
+from .hrom_mpc_config import HromMpcSettings
+
+#: The controllers of an HROM run: "vlip", the paper's VLIP MPC with ``HromController`` under it;
+#: "hrom-mpc", ``wair.control.hrom_mpc.HromMpc`` on the full 3D HROM.
+CONTROLLERS = ("vlip", "hrom-mpc")
 
 #: The stance pairs of the diagonal gait (leg indices FR, HR, FL, HL = 0-3): FR+HL, FL+HR.
 STANCE_PAIRS = ((0, 3), (2, 1))
@@ -167,8 +172,14 @@ class HromSettings:
     short of that direction less the vanes' reach (fixed axes at 40 deg, 20 deg vanes from 60
     deg), no thrust realises the wrench, since the feet, held on lambda_min by the VLIP's cost,
     give no traction to make up the difference.
+
+    ``controller`` (``CONTROLLERS``): "vlip", the stack above; "hrom-mpc", the MPC on the full
+    HROM with ``mpc`` (``HromMpcSettings``), which uses the checks' bounds and ``swing_height``,
+    ``emitter`` and ``posture_pitch_max`` here, not the stack's gains.
     """
 
+    controller: str = "vlip"
+    mpc: HromMpcSettings = field(default_factory=HromMpcSettings)
     posture: str = "thrust"
     posture_pitch_max: float | None = None  # rad; None: from the leg limits (posture_limits)
     posture_time_constant: float = 0.4  # s
@@ -185,6 +196,14 @@ class HromSettings:
     emitter: str = "sympy"
 
     def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller: expected one of {CONTROLLERS}, got {self.controller!r}")
+        if isinstance(self.mpc, dict):  # as asdict writes it (a sweep's workers, a summary)
+            object.__setattr__(self, "mpc", HromMpcSettings(**self.mpc))
+        if not isinstance(self.mpc, HromMpcSettings):
+            raise ValueError(
+                f"mpc: expected a wair.control.hrom_mpc_config.HromMpcSettings, got {self.mpc!r}"
+            )
         if self.posture not in ("thrust", "slope"):
             raise ValueError(f"posture: expected 'thrust' or 'slope', got {self.posture!r}")
         for name in ("posture_time_constant", "attitude_frequency", "attitude_damping", "com_frequency"):

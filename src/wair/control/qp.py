@@ -80,6 +80,7 @@ _GUESSES = {
 _WARM = proxqp.WARM_START_WITH_PREVIOUS_RESULT
 _PROXSUITE_SOLVED = proxqp.PROXQP_SOLVED
 _PROBE = proxqp.dense.QP(1, 0, 0).settings  # the names ProxSuite knows
+_CONSTRAINTS = frozenset(("C", "l", "u", "l_box", "u_box"))  # what the certificate reads
 
 
 @dataclass(frozen=True)
@@ -163,8 +164,7 @@ class ProxQp:
         self.exact = False
         self._fresh = True  # no solve since init: ProxSuite's proximal parameters are its defaults
         self._certificate = None
-        if not settings.rescue:  # nothing to keep: ProxSuite's own update, no wrapper (hot path)
-            self.update = self._qp.update
+        self._constraints: dict = {}
 
     def init(self, H, g, A, b, C, l, u, l_box=None, u_box=None) -> None:  # noqa: E741 (ProxSuite's names)
         """The whole QP (ProxSuite's ``init``); ``l_box``, ``u_box`` only with ``box``."""
@@ -174,14 +174,24 @@ class ProxQp:
         # Views of ProxSuite's solution and multipliers, taken once: its result vectors keep their
         # storage for the life of the QP object (checked in the tests); a view costs 0.3 us a take.
         self._x_view = self._results.x
-        self._certificate = _Certificate(C, l, u, l_box, u_box, self._x_view, self._results.z, self.settings)
+        self._constraints = {"C": C, "l": l, "u": u, "l_box": l_box, "u_box": u_box}
+        self._certificate = _Certificate(
+            **self._constraints, x=self._x_view, z=self._results.z, settings=self.settings
+        )
         self._fresh = True
         self.forget()
 
     def update(self, **data) -> None:
-        """The parts that changed (ProxSuite's ``update`` keywords)."""
+        """The parts that changed (ProxSuite's ``update`` keywords); new constraints renew the
+        certificate. The data are kept for the rescue with ``QpSettings.rescue`` only."""
         self._qp.update(**data)
-        self._data |= data  # for the rescue
+        if self.settings.rescue:
+            self._data |= data
+        if not _CONSTRAINTS.isdisjoint(data):
+            self._constraints |= {k: v for k, v in data.items() if k in _CONSTRAINTS}
+            self._certificate = _Certificate(
+                **self._constraints, x=self._x_view, z=self._results.z, settings=self.settings
+            )
 
     def forget(self) -> None:
         """Start the next solve cold (the caller rejected this solution)."""

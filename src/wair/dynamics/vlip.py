@@ -12,7 +12,7 @@ from numbers import Real
 
 import numpy as np
 
-from ..kernels import Compiled
+from ..kernels import Compiled, zoh_series
 from ..params import HuskyParams
 
 DISCRETISATIONS = ("euler", "zoh")
@@ -66,23 +66,25 @@ def discretise_affine(
     """Discrete x_{k+1} = F x_k + G u_k + g of xdot = A x + B u + c over a step ``dt`` (s).
 
     "euler": F = I + A dt, G = B dt, g = c dt (the paper's). "zoh": exact for inputs held
-    over the step, from the matrix exponential of [[A, B, c], [0, 0, 0]] dt. A ``dt`` over which
-    the model overflows float64 (F, G or g not finite) is refused, not bounded beforehand.
+    over the step: F = e^{A dt}, [G, g] = Phi [B, c] with Phi = int_0^dt e^{A s} ds, from a
+    Taylor series of Phi with scaling and doubling, in C (``wair.kernels.zoh_series``,
+    ``src/wair/kernels/zoh.c``): the block matrix exponential
+    of [[A, B, c], [0, 0, 0]] dt to rounding (the tests hold the two to 1e-12 against
+    ``scipy.linalg.expm``), on the HROM's 12 states and 24 inputs in a few us where ``expm`` of
+    the 37x37 block takes ~210 us (the HROM MPC discretises every step). A ``dt``
+    over which the model overflows float64 (F, G or g not finite) is refused, not bounded
+    beforehand.
     """
     if method not in DISCRETISATIONS:
         raise ValueError(f"method: expected one of {DISCRETISATIONS}, got {method!r}")
     dt = time_step(dt)
     a, b, c = _affine_model(a, b, c)
-    n, m = b.shape
+    n = a.shape[0]
     if method == "euler":
         return _finite_result(method, dt, (np.eye(n) + a * dt, b * dt, c * dt))
-    from scipy.linalg import expm
-
-    block = np.zeros((n + m + 1, n + m + 1))
-    block[:n, :n], block[:n, n : n + m], block[:n, n + m] = a, b, c
+    f, phi = zoh_series(a, dt)
     with np.errstate(over="ignore", invalid="ignore"):
-        e = expm(block * dt)
-    return _finite_result(method, dt, (e[:n, :n], e[:n, n : n + m], e[:n, n + m]))
+        return _finite_result(method, dt, (f, phi @ b, phi @ c))
 
 
 def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,7 +92,7 @@ def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndar
 
     F = e^{A dt} and [G, g] = Phi [B, c] with Phi = int_0^dt e^{A s} ds, from a Taylor series of
     the 2x2 matrices in plain floats (Horner, with scaling and squaring), which is ten times
-    faster than the block matrix exponential of ``wair.discretise_affine(..., "zoh")``; the
+    faster than ``wair.discretise_affine(..., "zoh")``'s NumPy series on 2x2 arrays; the
     tests hold the two together to 1e-12. Hot path (the MPC's re-linearisations): ``a`` is checked
     only for finiteness here, and like ``discretise_affine`` a result that overflows is refused.
     """

@@ -33,6 +33,10 @@ EMITTERS = ("sympy", "casadi")
 #: numbers (C-contiguous native float64, shape (n,) or (N, n), finite), or the ValueError a kernel
 #: labelled ``label`` raises: for checks of a model's domain made before a kernel is called.
 states = _ext.states
+#: ``zoh_series(a, dt)``: (e^{a dt}, int_0^dt e^{a s} ds) of a C-contiguous native float64 square
+#: array ``a`` (n <= 256) and a step dt > 0 (s), by a scaled Taylor series with doubling in C
+#: (``zoh.c``); inf where the result overflows. ``wair.dynamics.vlip.discretise_affine`` checks its inputs.
+zoh_series = _ext.zoh_series
 
 
 class Compiled:

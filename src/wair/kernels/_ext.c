@@ -17,6 +17,7 @@
 #include <string.h>
 
 #include "wair_registry.h"
+#include "zoh.h"
 
 typedef struct {
     PyObject_HEAD
@@ -410,11 +411,47 @@ static PyObject *names(PyObject *module, PyObject *unused) {
     return out;
 }
 
+
+/* zoh_series(a, dt) -> (F, Phi) of a C-contiguous native float64 square `a` (zoh.c). */
+static PyObject *zoh_series(PyObject *module, PyObject *args) {
+    PyArrayObject *a;
+    double dt;
+    if (!PyArg_ParseTuple(args, "O!d", &PyArray_Type, &a, &dt)) return NULL;
+    if (PyArray_NDIM(a) != 2 || PyArray_DIM(a, 0) != PyArray_DIM(a, 1) || PyArray_TYPE(a) != NPY_DOUBLE ||
+        !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISNOTSWAPPED(a) || PyArray_DIM(a, 0) < 1 || PyArray_DIM(a, 0) > 256) {
+        PyErr_SetString(PyExc_ValueError, "zoh_series: expected a C-contiguous native float64 square array, n <= 256");
+        return NULL;
+    }
+    if (!(isfinite(dt) && dt > 0)) {
+        PyErr_SetString(PyExc_ValueError, "zoh_series: expected a positive finite dt");
+        return NULL;
+    }
+    npy_intp n = PyArray_DIM(a, 0), dims[2] = {n, n};
+    PyObject *f = PyArray_SimpleNew(2, dims, NPY_DOUBLE), *phi = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
+    double *work = PyMem_Malloc(3 * (size_t)n * n * sizeof(double));
+    if (!f || !phi || !work) {
+        Py_XDECREF(f);
+        Py_XDECREF(phi);
+        PyMem_Free(work);
+        return PyErr_NoMemory();
+    }
+    int err = wair_zoh_series((int)n, PyArray_DATA(a), dt, PyArray_DATA((PyArrayObject *)f),
+                              PyArray_DATA((PyArrayObject *)phi), work);
+    PyMem_Free(work);
+    if (err) {
+        double *fd = PyArray_DATA((PyArrayObject *)f), *pd = PyArray_DATA((PyArrayObject *)phi);
+        for (npy_intp i = 0; i < n * n; i++) fd[i] = pd[i] = INFINITY;
+    }
+    return Py_BuildValue("NN", f, phi);
+}
+
 static PyMethodDef methods[] = {
     {"kernel", kernel, METH_VARARGS,
      "kernel(name, emitter, label=name) -> the generated function `name` of `emitter`; its error messages "
      "start with `label`."},
     {"names", names, METH_NOARGS, "Names of every generated function."},
+    {"zoh_series", zoh_series, METH_VARARGS,
+     "zoh_series(a, dt) -> (e^(a dt), int_0^dt e^(a s) ds) of a square float64 array (inf where it overflows)."},
     {"states", states, METH_VARARGS,
      "states(obj, n, label, name) -> obj as the kernels read an argument `name` of n numbers: a C-contiguous "
      "native float64 array of shape (n,) or (N, n), finite; or the ValueError a kernel labelled `label` raises."},

@@ -45,7 +45,11 @@ def plot_com(log: dict, vlip_log: dict | None, path: Path, title: str = "", y0: 
         vx = np.interp(t, vlip_log["t"], vlip_log["x"])
         ax[2].plot(t, 1e3 * (log["x"] - vx), color="tab:purple", label="HROM - VLIP run, along slope")
     ax[2].plot(
-        t, 1e3 * log["vlip_pred_error"], color="tab:green", lw=1, label="HROM - VLIP one-step prediction"
+        t,
+        1e3 * log["model_pred_error"],
+        color="tab:green",
+        lw=1,
+        label="HROM - the controller model's one-step prediction",
     )
     ax[2].plot(
         t, 1e3 * (log["com_s_z"] - log["com_s_z"][0]), color="tab:brown", lw=1, label="normal height - y0"

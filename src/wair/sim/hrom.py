@@ -49,222 +49,19 @@ raised (``wair.sim.summary``).
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.hrom import HromController, HromSettings
-from ..dynamics.vlip import Vlip
-from ..geometry import euler_zyx, rot_y, slope_rotation
-from .gait import DiagonalGait
-from .plant import HromPlant
-from .scenario import Scenario, cop_rule, rk4_step
-from .schema import LOG_COLUMNS, LoopResult, hrom_columns
-from .summary import FAN_ANGLE_TOL, HROM_CHECKS, hrom_summary
+from ..control.hrom import HromSettings
+from .hrom_loop import HromLoop
+from .hrom_mpc import MpcLoop
+from .scenario import Scenario
+from .schema import LoopResult
+from .summary import hrom_summary
 from .vlip import Run, simulate
-
-#: The checks a loop flags per row (all but "divergence", which is the stop).
-_FLAGGED = HROM_CHECKS[:-1]
-
-
-def leg_margins(legs: list[float], length_min: float, length_max: float, angle_max: float) -> list[float]:
-    """Margins to the leg limits of 12 floats [phi, gamma (rad), l (m)] per leg: the least margin
-    of each leg (4), then the least length margin (m) and the least angle margin (rad) over the
-    legs; < 0 is a violation. Floats: NumPy is slow on 4 x 3."""
-    least = []
-    worst_l = worst_a = math.inf
-    for i in range(0, 12, 3):
-        phi, gamma, length = legs[i], legs[i + 1], legs[i + 2]
-        m_l = min(length - length_min, length_max - length)
-        m_a = angle_max - max(abs(phi), abs(gamma))
-        least.append(min(m_l, m_a))
-        worst_l, worst_a = min(worst_l, m_l), min(worst_a, m_a)
-    return least + [worst_l, worst_a]
-
-
-class _Loop:
-    """The state of one closed loop on the HROM (see ``closed_loop``)."""
-
-    def __init__(self, scenario: Scenario, settings: HromSettings) -> None:
-        self.scenario, self.settings = scenario, settings
-        self.params = p = scenario.husky_params()
-        self.plant = HromPlant(p, scenario.slope, settings.emitter)
-        self.vlip = Vlip(p, settings.emitter)
-        self._accel = self.vlip.kernel("vlip_com_accel")
-        self.mpc = scenario.mpc(self.vlip)
-        self.ctrl = HromController(
-            self.plant.model, p, scenario.slope, scenario.mu, settings, scenario.stride
-        )
-        self.ref = scenario.reference_states()
-        self.r_ws = slope_rotation(scenario.slope)
-        self.cols = list(LOG_COLUMNS) + hrom_columns()
-        n = scenario.steps
-        self.data = np.full((n, len(self.cols)), np.nan)
-        self.flags = np.zeros((n, len(_FLAGGED)), dtype=bool)
-        self.status: list[str] = []
-        self.fallback: list[str] = []
-        self.lam = np.zeros(12)
-        self.time = {"mpc": 0.0, "controller": 0.0, "plant": 0.0}
-        x_com0 = float(scenario.x0)
-        self.x_cop = x_com0 + 0.5 * scenario.stride
-        self.gait = DiagonalGait(p, self.x_cop, scenario.stride, settings.swing_height)
-        self.p_start = self.r_ws @ [x_com0, 0.0, p.vlip_height]
-        self.v_start = self.r_ws @ [scenario.initial_speed, 0.0, 0.0]
-        self.x = self.plant.state(self.p_start, self.r_ws, self.v_start, np.zeros(3))
-
-    def predict(self, xv: np.ndarray, u0: np.ndarray, x_cop: float) -> float:
-        """The VLIP's x one MPC step after ``xv`` with ``u0`` held: one RK4 step of dt of eq. 12
-        (with the input held it is linear with rate sqrt(lambda_y / (m y0)) ~ 1-3 rad/s, so one
-        step of 10 ms has a relative error of about (rate h)^5 / 120 < 1e-10)."""
-        state, ucop, f, par = np.empty(2), np.array([x_cop]), self._accel, self.vlip.parameter_vector
-
-        def accel(x: float, xdot: float) -> float:
-            state[0], state[1] = x, xdot
-            return f(state, u0, ucop, par).item()
-
-        return rk4_step(accel, float(xv[0]), float(xv[1]), self.scenario.dt)[0]
-
-    def step(self, k: int) -> tuple[float, str] | None:
-        """MPC step ``k``: control, log row, checks, plant; returns (time, why) if the run stops."""
-        s, settings, clock = self.scenario, self.settings, time.perf_counter
-        t, x, r_sw = k * s.dt, self.x, self.r_ws.T
-        p_b, pdot = x[:3], x[6:9]
-        s_pos, s_vel = r_sw @ p_b, r_sw @ pdot
-        xv = np.array([s_pos[0], s_vel[0]])
-        self.x_cop = cop_rule(xv[0], self.x_cop, s.stride)
-        self.gait.update(self.x_cop, self.ctrl.pitch)
-        t1 = clock()
-        res = self.mpc.solve(xv, self.ref[k + 1 : k + 1 + s.horizon], self.x_cop)
-        self.time["mpc"] += clock() - t1
-        u0 = res.u0
-        xdd = float(self.vlip.com_accel(xv, u0, self.x_cop))
-        if k == 0:
-            x = self._start(p_b, pdot, u0, xdd)
-        r_wb, omega = self.plant.body_rotation(x), self.plant.angular_velocity(x)
-        t1 = clock()
-        out = self.ctrl.step(
-            x[:6], p_b, pdot, r_wb, omega, u0, self.x_cop, xdd, self.gait.feet[list(self.gait.stance)], s.dt
-        )
-        self.time["controller"] += clock() - t1
-        self.lam[:] = 0.0
-        for j, i in enumerate(self.gait.stance):
-            self.lam[3 * i : 3 * i + 3] = out.foot_forces[j]
-        feet_now = self.gait.foot_positions(xv[0]) @ r_sw  # stance on footholds, swing on its path
-        legs = self.plant.leg_states(x, feet_now).ravel().tolist()
-        p = self.params
-        margins = leg_margins(legs, p.leg_length_min, p.leg_length_max, p.hip_angle_max)
-        self._log(k, t, xv, s_pos, s_vel, r_wb, omega, res, xdd, out, feet_now, legs, margins)
-        att = math.sqrt(float(out.attitude_error @ out.attitude_error))
-        offset = max(abs(s_pos[1]), abs(s_pos[2] - p.vlip_height))
-        self.flags[k] = (
-            res.status != "solved",
-            not out.distribution.feasible,
-            out.allocation.saturated,
-            self._off_cone(out.allocation),
-            margins[4] < 0.0,
-            margins[5] < 0.0,
-            att > settings.attitude_bound,
-            abs(xv[0] - self.ref[k, 0]) > s.tracking_bound or offset > settings.offset_bound,
-        )
-        why = s.diverged(xv[0], xv[1], self.ref[k, 0], self.ref[k, 1])
-        if att > settings.divergence_attitude:
-            limit = math.degrees(settings.divergence_attitude)
-            why = f"attitude error {math.degrees(att):.1f} deg beyond {limit:g} deg"
-        elif offset > settings.divergence_offset:
-            why = f"COM {offset:.3g} m off the VLIP's plane, beyond {settings.divergence_offset:g} m"
-        if why:
-            return t, why
-        return self._integrate(t, out)
-
-    def _off_cone(self, a) -> bool:
-        """A fan outside its cone (by more than ``FAN_ANGLE_TOL``) or beyond its thrust limit."""
-        p = self.params
-        return bool(
-            a.angles.max() > p.thruster_deflection + FAN_ANGLE_TOL
-            or a.norms.max() > p.thruster_max_thrust * (1.0 + 1e-9)
-        )
-
-    def _start(self, p_b: np.ndarray, pdot: np.ndarray, u0: np.ndarray, xdd: float) -> np.ndarray:
-        """Start at rest in the posture target, on footholds for that posture; the new state."""
-        s, p = self.scenario, self.params
-        for _ in range(2):
-            feet = self.gait.feet[list(self.gait.stance)]
-            pitch0 = self.ctrl.start(p_b, pdot, u0, self.x_cop, xdd, feet)
-            self.gait = DiagonalGait(p, self.x_cop, s.stride, self.settings.swing_height, pitch0)
-        self.x = self.plant.state(self.p_start, self.r_ws @ rot_y(self.ctrl.pitch), self.v_start, np.zeros(3))
-        return self.x
-
-    def _integrate(self, t: float, out) -> tuple[float, str] | None:
-        """The plant over one MPC step under ``out``'s forces; (time, why) if the state is lost."""
-        s, t1 = self.scenario, time.perf_counter()
-        feet = self.gait.feet @ self.r_ws.T
-        try:
-            a = out.allocation
-            self.x = self.plant.integrate(
-                self.x,
-                a.thrusts.ravel(),
-                self.lam,
-                feet,
-                self.gait.stance,
-                s.dt / s.substeps,
-                s.substeps,
-                a.frame,
-            )
-        except ValueError as e:  # the generated code refuses a non-finite state
-            return t + s.dt, f"non-finite state ({e})"
-        self.time["plant"] += time.perf_counter() - t1
-        if not np.all(np.isfinite(self.x)):
-            return t + s.dt, "non-finite state"
-        return None
-
-    def _log(self, k, t, xv, s_pos, s_vel, r_wb, omega, res, xdd, out, feet_now, legs, margins) -> None:
-        """Row ``k`` of the log: the VLIP run's columns, then the HROM's."""
-        d, a, ref, x_cop = out.distribution, out.allocation, self.ref, self.x_cop
-        fx, fy = self.vlip.thrust(xv, res.u0, x_cop, self.scenario.slope).tolist()
-        n_vlip = len(LOG_COLUMNS)
-        row = self.data[k]
-        u0 = res.u0
-        row[: n_vlip - 5] = (t, xv[0], xv[1], ref[k, 0], ref[k, 1], x_cop, u0[0], u0[1], fx, fy, xdd)
-        row[n_vlip - 5 : n_vlip - 3] = (res.solve_time_us, res.iterations)
-        row[n_vlip - 1] = res.relinearised
-        self.status.append(res.status)
-        self.fallback.append(res.fallback)
-        cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
-        for j, i in enumerate(self.gait.stance):
-            cone[5 * i : 5 * i + 5] = [1.0, *d.forces[j].tolist(), float(d.cone_margin[j])]
-        thr = np.column_stack([a.forces, a.norms, a.angles]).ravel().tolist()
-        p_b, pdot = self.x[:3], self.x[6:9]
-        hrom = [*p_b.tolist(), *euler_zyx(r_wb).tolist(), *out.attitude_error.tolist(), out.pitch]
-        hrom += [
-            *pdot.tolist(),
-            *omega.tolist(),
-            s_pos[1],
-            s_pos[2],
-            s_vel[1],
-            s_vel[2],
-            self.gait.pair_index,
-        ]
-        hrom += [*cone, float(np.abs(d.residual).max()), d.iterations, d.solve_time_us]
-        hrom += feet_now.ravel().tolist() + legs + margins[:4] + thr
-        hrom += [a.needed, float(a.saturated), float(np.abs(a.residual).max()), a.iterations, a.solve_time_us]
-        hrom += out.thrust_force_s.tolist() + out.wrench.tolist() + [self.predict(xv, u0, x_cop), math.nan]
-        row[n_vlip:] = hrom
-        if k > 0:
-            self.data[k - 1, -1] = xv[0] - self.data[k - 1, -2]
-
-    def result(self, rows: int, stop: tuple[float, str] | None, wall: float) -> LoopResult:
-        data = self.data[:rows]
-        log = {c: data[:, i] for i, c in enumerate(self.cols)}
-        log["status"] = np.array(self.status[:rows], dtype=object)
-        log["fallback"] = np.array(self.fallback[:rows], dtype=object)
-        log["iterations"] = log["iterations"].astype(int)
-        log["relinearised"] = log["relinearised"].astype(int)
-        flags = {name: self.flags[:rows, j] for j, name in enumerate(_FLAGGED)}
-        timings = dict(self.time) | {"other": wall - sum(self.time.values())}
-        return LoopResult(log, flags, stop, self.gait.steps, wall, timings)
 
 
 def closed_loop(
@@ -285,7 +82,7 @@ def closed_loop(
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario: expected a wair.Scenario, got {type(scenario).__name__}")
     settings = HromSettings() if settings is None else settings
-    loop = _Loop(scenario, settings)
+    loop = (MpcLoop if settings.controller == "hrom-mpc" else HromLoop)(scenario, settings)
     t_wall = time.perf_counter()
     n = scenario.steps
     every = max(1, n // 100)

@@ -112,9 +112,12 @@ class HromPlant:
         dt: float,
         n_steps: int,
         frame: str = "world",
+        force: np.ndarray | None = None,
     ) -> np.ndarray:
         """``n_steps`` RK4 steps of ``dt`` (s) with ``thrust`` (12, N, in ``frame``: "world" or
-        "fan", see the class docstring) and ``lam`` held; returns the new state.
+        "fan", see the class docstring) and ``lam`` held; returns the new state. ``force`` (3, N,
+        world), if given, is an external force at the COM held too (a push): with p_B the COM, M is
+        block-diagonal (m I on the position block), so it adds force / m to pddot and nothing else.
 
         Only the legs in ``stance`` (indices 0-3, FR, HR, FL, HL) carry force (the others' entries
         of ``lam`` must be zero); with ``frame="world"`` their feet are put at their nominal place
@@ -131,9 +134,14 @@ class HromPlant:
             # method wrapper.
             xdot = model.kernel("foothold_state_derivative")
             u, footholds = np.concatenate([lam, thrust]), footholds.ravel()
-            return rk4_first_order(
-                lambda s: xdot(s, u, footholds, par), np.array(x, dtype=float), float(dt), n_steps
-            )
+            if force is None:
+                deriv = lambda s: xdot(s, u, footholds, par)  # noqa: E731
+            else:
+                push = np.concatenate(
+                    [np.zeros(6), np.asarray(force, dtype=float) / self.params.mass, np.zeros(3)]
+                )
+                deriv = lambda s: xdot(s, u, footholds, par) + push  # noqa: E731
+            return rk4_first_order(deriv, np.array(x, dtype=float), float(dt), n_steps)
         if frame == "world":
             # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
             # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
@@ -142,9 +150,15 @@ class HromPlant:
             for i in set(range(4)) - set(stance):
                 footholds[i] = x[:3] + rot @ (self._hips_c[i] - [0.0, 0.0, self.params.vlip_height])
             footholds = footholds.ravel()
+            push = (
+                None
+                if force is None
+                else np.concatenate([np.asarray(force, dtype=float) / self.params.mass, np.zeros(3)])
+            )
 
             def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-                return fdyn(q, v, thrust, footholds, lam, par)
+                a = fdyn(q, v, thrust, footholds, lam, par)
+                return a if push is None else a + push
 
             q, v = rk4_step(
                 accel, np.array(x[:6], dtype=float), np.array(x[6:], dtype=float), float(dt), n_steps

@@ -97,6 +97,11 @@ class Scenario:
     linearise_about: str = "cop"
     qp_form: str = "dense"
     params: dict = field(default_factory=dict)  # HuskyParams overrides, e.g. {"mass": 9.0}
+    # A push on the HROM plant's COM: [x along, y lateral, z normal] N in the slope frame, held
+    # over the MPC steps whose interval starts in [push_time, push_time + push_duration).
+    push_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    push_time: float = 3.0  # s
+    push_duration: float = 0.1  # s
 
     def __post_init__(self) -> None:
         if not isinstance(self.params, dict):
@@ -104,6 +109,7 @@ class Scenario:
                 f"params: expected a dict of HuskyParams overrides, got {type(self.params).__name__}"
             )
         object.__setattr__(self, "params", dict(self.params))  # the caller's dict is not shared
+        _check_push(self)
         _check_numbers(self)
         _check_steps(self)
         for name, allowed in (
@@ -196,10 +202,24 @@ class Scenario:
             return f"|xdot - xdot_ref| = {abs(xdot - xdot_ref):.3g} m/s beyond {SPEED_ERROR_MAX:g} m/s"
         return ""
 
+    def push(self, k: int) -> np.ndarray | None:
+        """The push (3, N, slope frame) held over MPC step ``k``, or None (no push then)."""
+        t = k * self.dt
+        if (
+            any(self.push_force)
+            and self.push_time - 1e-9 * self.dt <= t < self.push_time + self.push_duration - 1e-9 * self.dt
+        ):
+            return np.array(self.push_force)
+        return None
+
     def to_dict(self) -> dict:
         """The inputs as plain JSON-ready values (``xdot0`` resolved, arrays as lists)."""
         params = {k: np.asarray(v).tolist() for k, v in self.params.items()}
-        return asdict(self) | {"xdot0": self.initial_speed, "params": params}
+        return asdict(self) | {
+            "xdot0": self.initial_speed,
+            "params": params,
+            "push_force": list(self.push_force),
+        }
 
     def replace(self, **overrides) -> Scenario:
         """A copy with some fields changed (validated); ValueError naming unknown fields."""
@@ -238,6 +258,19 @@ def _check_numbers(s: Scenario) -> None:
         raise ValueError(
             f"relinearise_dlambda: expected a number >= 0 (N, inf allowed), got {s.relinearise_dlambda!r}"
         )
+
+
+def _check_push(s: Scenario) -> None:
+    """Refuse a push that is not three finite forces within FORCE_MAX, or a negative time."""
+    f = s.push_force
+    ok = isinstance(f, tuple | list | np.ndarray) and len(f) == 3
+    if not (ok and all(isinstance(v, Number) and not isinstance(v, bool) and abs(v) <= FORCE_MAX for v in f)):
+        raise ValueError(
+            f"push_force: expected three forces (N, slope frame) of at most {FORCE_MAX:g} N, got {f!r}"
+        )
+    object.__setattr__(s, "push_force", tuple(float(v) for v in f))
+    _real(s, "push_time", 0.0, POSITION_MAX)
+    _real(s, "push_duration", 0.0, POSITION_MAX)
 
 
 def _check_steps(s: Scenario) -> None:

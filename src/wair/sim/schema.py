@@ -49,7 +49,8 @@ COLUMN_DOC = {
     "contact_<leg>": "1 if the leg is in stance",
     "f_<leg>_": "foot force on the robot, N, slope frame (x along, y lateral, z normal); 0 in swing",
     "cone_margin_<leg>": "mu f_z - |f_t| of the exact friction cone, N (NaN in swing)",
-    "dist_": "force-distribution QP: max |residual| (N, N m), iterations, wall time (us)",
+    "dist_": "force-distribution QP: max |residual| (N, N m), iterations, wall time (us); 0 under"
+    " hrom-mpc, whose MPC chooses the foot forces itself",
     "foot_<leg>_": "foot position, m, world (stance: the foothold; swing: the swing path)",
     "phi_, gamma_, l_": "leg states (eq. 2): rad, rad, m",
     "leg_margin_<leg>": "least margin to the leg limits, min(l - l_min, l_max - l, a_max - |phi|,"
@@ -59,11 +60,13 @@ COLUMN_DOC = {
     "thrust_needed_max": "largest fan thrust the desired wrench asks for whatever the limit, N (the"
     " minimum-norm allocation; body-fixed fans outside their cones: the allocation within them)",
     "thrust_saturated": "1 if the desired wrench was beyond the fans (their limit or cones)",
-    "alloc_": "thrust-allocation: max |residual| (N, N m), QP iterations (0: closed form), wall time (us)",
+    "alloc_": "thrust-allocation: max |residual| (N, N m), QP iterations (0: closed form), wall time"
+    " (us); 0 under hrom-mpc, whose MPC chooses the thrusts itself",
     "thrust_F_s_": "thrusters' total desired force, N, slope frame (x, z: eq. 10's F_x, F_y)",
     "wrench_": "thrusters' desired wrench about the COM, N and N m, world",
-    "vlip_pred_x": "VLIP prediction of x at the next row from this row's HROM state and input, m",
-    "vlip_pred_error": "the HROM's x at the next row minus that prediction, m",
+    "model_pred_x": "the controller's model's prediction of x at the next row from this row's state and"
+    " input, m: the VLIP's (eq. 12) under --controller vlip, the linearised HROM's under hrom-mpc",
+    "model_pred_error": "the HROM's x at the next row minus that prediction, m",
 }
 
 
@@ -85,7 +88,7 @@ def hrom_columns() -> list[str]:
     cols += ["thrust_needed_max", "thrust_saturated", "alloc_residual", "alloc_iterations", "alloc_solve_us"]
     cols += ["thrust_F_s_x", "thrust_F_s_y", "thrust_F_s_z"]
     cols += ["wrench_F_x", "wrench_F_y", "wrench_F_z", "wrench_tau_x", "wrench_tau_y", "wrench_tau_z"]
-    cols += ["vlip_pred_x", "vlip_pred_error"]
+    cols += ["model_pred_x", "model_pred_error"]
     return cols
 
 

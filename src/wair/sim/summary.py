@@ -443,13 +443,13 @@ def _hrom_com(log: dict, scenario: Scenario, settings, params: HuskyParams, vlip
         k = min(len(log["t"]), len(vlip_log["t"]))
         vs_vlip = log["x"][:k] - vlip_log["x"][:k]
         vs_vlip_max, vs_vlip_rms = float(np.abs(vs_vlip).max()), float(np.sqrt(np.mean(vs_vlip**2)))
-    pred = log["vlip_pred_error"]
+    pred = log["model_pred_error"]
     return {
         "tracking_max_abs_m": float(np.abs(x_err).max()),
         "tracking_bound_m": scenario.tracking_bound,
         "vs_vlip_run_max_abs_m": vs_vlip_max,
         "vs_vlip_run_rms_m": vs_vlip_rms,
-        "vlip_one_step_prediction_max_abs_m": finite(np.nanmax(np.abs(pred)))
+        "model_one_step_prediction_max_abs_m": finite(np.nanmax(np.abs(pred)))
         if np.isfinite(pred).any()
         else None,
         "normal_offset_max_abs_m": float(np.abs(log["com_s_z"] - params.vlip_height).max()),

@@ -1,0 +1,119 @@
+"""The settings of the MPC on the full 3D HROM (``wair.control.hrom_mpc``): ``HromMpcSettings``,
+a frozen dataclass validated once, here. SI units, rad; what each does is said by its field.
+
+Why these defaults (measured on the paper's climb, 40 deg, mu 0.5, README "The HROM MPC"):
+
+- Cost units: ``1/2 e' Q e`` per step, the VLIP MPC's scale (``wair.control.mpc_config``): 1 cm of
+  position error costs as much as 10 N of foot force squared at ``r_force`` 1 /N^2 would.
+- Tracking (slope frame S for the COM: x along, y lateral, z normal; the chart angles of
+  ``HromPlant`` for the attitude, zero in the slope-aligned pose): ``q_position`` 1e6 /m^2 as the
+  VLIP MPC's along the slope and on the normal height and the lateral offset (their bounds,
+  3 cm, are tighter than the 5 cm along the slope); ``q_velocity`` 3e4 /(m/s)^2 as the VLIP
+  MPC's; ``q_attitude`` 1e4 /rad^2 (1 deg costs as 1 mm); ``q_rate`` 10 /(rad/s)^2, damping.
+- Economy: the fans' power grows with thrust: ideal momentum theory gives P = T^1.5 /
+  sqrt(2 rho A), convex in T; the MPC charges ``w_thrust`` per N of each fan's axial thrust
+  (the L1 part, which the least-total statics minimise, ``wair.statics``) plus ``r_thrust`` /2 per
+  N^2 of each fan's thrust vector (strict convexity, and a share of the load between fans as
+  P'' > 0 asks). ``r_force`` /2 per N^2 is the small regulariser of the foot forces: feet cost
+  almost nothing, so the MPC takes the ground's help wherever friction allows.
+- ``foot_force_min`` 2.5 N: the statics' lambda_min (the VLIP MPC's 5 N shared by a pair).
+- Attitude within what the legs allow: the chart pitch within ``posture_limits`` of the stride
+  (every stance leg 5 deg and 1 cm inside its limits), the chart roll within ``roll_bound``.
+- ``pitch_target`` None: the posture of the least total thrust of the statics for the same fan
+  model, stance (a diagonal pair) and pitch range (``ClimbStatics`` with ``pitch_range``),
+  ``pitch_target_margin`` inside the range so that its bound is not the set point; a number:
+  that pitch (rad).
+- ``terminal`` "lqr": the last state's cost is the discrete Riccati cost-to-go of the model of
+  the first step (the horizon of 5 steps is 50 ms, short of the body's dynamics); "stage": the
+  stage weights.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ..params import FORCE_MAX
+
+QP_FORMS = ("dense", "sparse")
+TERMINALS = ("lqr", "stage")
+
+
+@dataclass(frozen=True)
+class HromMpcSettings:
+    """Weights, bounds and solver settings of ``HromMpc`` (module docstring: why these)."""
+
+    q_position: tuple[float, float, float] = (1e6, 1e6, 1e6)  # 1/m^2, COM error in S
+    q_attitude: tuple[float, float, float] = (1e4, 1e4, 1e4)  # 1/rad^2, chart roll, pitch, yaw
+    q_velocity: tuple[float, float, float] = (3e4, 3e4, 3e4)  # 1/(m/s)^2, COM velocity error in S
+    q_rate: tuple[float, float, float] = (10.0, 10.0, 10.0)  # 1/(rad/s)^2, chart angle rates
+    r_force: float = 1e-3  # 1/N^2, each foot force component
+    r_thrust: float = 0.3  # 1/N^2, each fan thrust component
+    w_thrust: float = 10.0  # 1/N, each fan's axial thrust
+    foot_force_min: float = 2.5  # N, least normal force of a stance foot
+    foot_force_max: float = 200.0  # N, largest normal force of a stance foot
+    roll_bound: float = math.radians(10.0)  # rad, |chart roll| on every step of the horizon
+    pitch_target: float | None = None  # rad; None: the statics' posture (module docstring)
+    pitch_target_margin: float = math.radians(2.0)  # rad
+    terminal: str = "lqr"
+    input_blocks: tuple[int, ...] = (1, 4)  # steps per block of held inputs (``hrom_mpc``)
+    qp_form: str = "dense"
+    eps_abs: float = 1e-8  # QP tolerance, N and N m
+    max_iter: int = 200
+    rescue: bool = True  # the exact active-set solve (DAQP) after two failed ProxSuite solves
+
+    def __post_init__(self) -> None:
+        for name in ("q_position", "q_attitude", "q_velocity", "q_rate"):
+            value = getattr(self, name)
+            ok = isinstance(value, tuple | list) and len(value) == 3
+            if not (ok and all(_real(v) and 0 <= v <= 1e12 for v in value)):
+                raise ValueError(f"{name}: expected three weights in [0, 1e12], got {value!r}")
+            object.__setattr__(self, name, tuple(float(v) for v in value))
+        for name, lo, hi in (("r_force", 1e-9, 1e12), ("r_thrust", 1e-9, 1e12), ("w_thrust", 0.0, 1e12)):
+            value = getattr(self, name)
+            if not (_real(value) and lo <= value <= hi):
+                raise ValueError(f"{name}: expected a weight in [{lo:g}, {hi:g}], got {value!r}")
+        lo, hi = self.foot_force_min, self.foot_force_max
+        if not (_real(lo) and _real(hi) and 0 <= lo < hi <= FORCE_MAX):
+            raise ValueError(
+                f"foot_force_min, foot_force_max: expected 0 <= min < max <= {FORCE_MAX:g} N, "
+                f"got {lo!r}, {hi!r}"
+            )
+        for name in ("roll_bound", "pitch_target_margin"):
+            if not (_real(getattr(self, name)) and 0 <= getattr(self, name) < math.pi / 2):
+                raise ValueError(f"{name}: expected an angle in [0, pi/2) rad, got {getattr(self, name)!r}")
+        if self.pitch_target is not None and not (
+            _real(self.pitch_target) and abs(self.pitch_target) < math.pi / 2
+        ):
+            raise ValueError(
+                f"pitch_target: expected None or an angle in (-pi/2, pi/2) rad, got {self.pitch_target!r}"
+            )
+        b = self.input_blocks
+        ok = isinstance(b, tuple | list) and len(b) >= 1
+        if not (ok and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in b)):
+            raise ValueError(f"input_blocks: expected a tuple of positive step counts, got {b!r}")
+        object.__setattr__(self, "input_blocks", tuple(b))
+        if self.terminal not in TERMINALS:
+            raise ValueError(f"terminal: expected one of {TERMINALS}, got {self.terminal!r}")
+        if self.qp_form not in QP_FORMS:
+            raise ValueError(f"qp_form: expected one of {QP_FORMS}, got {self.qp_form!r}")
+        if not (_real(self.eps_abs) and 0 < self.eps_abs <= 1e-3):
+            raise ValueError(f"eps_abs: expected a tolerance in (0, 1e-3], got {self.eps_abs!r}")
+        if not (
+            isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1
+        ):
+            raise ValueError(f"max_iter: expected a positive int, got {self.max_iter!r}")
+
+    def to_dict(self) -> dict:
+        """JSON-ready copy (tuples as lists)."""
+        return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
+
+
+def _real(value) -> bool:
+    return (
+        isinstance(value, int | float | np.integer | np.floating)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+    )
