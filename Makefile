@@ -38,6 +38,7 @@ bench: $(VENV)/dev
 	$(PY) benchmarks/bench_mpc.py
 	$(PY) benchmarks/bench_hrom.py
 	$(PY) benchmarks/bench_linearise.py
+	$(PY) benchmarks/bench_hrom_mpc.py
 
 # Regenerate generated/ from models/ (deterministic), then rebuild the extension.
 codegen: $(VENV)/dev

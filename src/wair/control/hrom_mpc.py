@@ -122,7 +122,10 @@ class HromMpc:
         t = np.eye(12)
         t[0:3, 0:3] = t[6:9, 6:9] = self.r_ws.T  # world -> S for the COM position and velocity
         q = np.diag(np.concatenate([s.q_position, s.q_attitude, s.q_velocity, s.q_rate]))
-        self.prediction = PredictionQp(self.horizon, self.blocks, limits, t.T @ q @ t, self.pitch_range, s)
+        axial = p.thruster_deflection < 0.5 * math.pi
+        self.prediction = PredictionQp(
+            self.horizon, self.blocks, limits, t.T @ q @ t, self.pitch_range, s, axial
+        )
         self._linearise = model.kernel("foothold_linearise")
         self._par = model.parameter_vector
         self._lock = threading.Lock()

@@ -95,7 +95,10 @@ class InputLimits:
 
 class PredictionQp:
     """The QP of ``horizon`` steps with inputs held over ``block_lengths`` (module docstring),
-    built once and warm-started; ``q_stage`` (12, 12) the state weight, world coordinates."""
+    built once and warm-started; ``q_stage`` (12, 12) the state weight, world coordinates.
+    ``axial``: the fans' cones are narrower than a half-space, so a fan's axial thrust t_z bounds
+    its magnitude (|t| <= t_z / cos(deflection)) and the linear economy term charges t_z; for wider
+    cones (free direction) t_z can be negative and would be rewarded: only the quadratic term."""
 
     def __init__(
         self,
@@ -105,13 +108,14 @@ class PredictionQp:
         q_stage: np.ndarray,
         pitch_range: tuple[float, float],
         settings: HromMpcSettings,
+        axial: bool = True,
     ) -> None:
         self.horizon, self.blocks, self.limits, self.settings = horizon, block_lengths, limits, settings
         n, nb = horizon, len(block_lengths)
         self.q_stage, self.pitch_range = q_stage, pitch_range
         self.r_step = np.concatenate([np.full(6, settings.r_force), np.full(12, settings.r_thrust)])
         w_step = np.zeros(N_STEP)
-        w_step[8::3] = settings.w_thrust
+        w_step[8::3] = settings.w_thrust if axial else 0.0
         lengths = np.repeat(block_lengths, N_STEP)
         self._r = np.diag(np.tile(self.r_step, nb) * lengths)
         self._w = np.tile(w_step, nb) * lengths

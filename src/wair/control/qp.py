@@ -187,11 +187,14 @@ class ProxQp:
         self._qp.update(**data)
         if self.settings.rescue:
             self._data |= data
-        if not _CONSTRAINTS.isdisjoint(data):
+        if self._certificate is not None and not _CONSTRAINTS.isdisjoint(data):
             self._constraints |= {k: v for k, v in data.items() if k in _CONSTRAINTS}
-            self._certificate = _Certificate(
-                **self._constraints, x=self._x_view, z=self._results.z, settings=self.settings
-            )
+            c = self._constraints
+            rows_only = data.keys() & _CONSTRAINTS <= {"C", "l", "u"}
+            if not (rows_only and self._certificate.refresh(c["C"], c["l"], c["u"])):
+                self._certificate = _Certificate(
+                    **c, x=self._x_view, z=self._results.z, settings=self.settings
+                )
 
     def forget(self) -> None:
         """Start the next solve cold (the caller rejected this solution)."""
@@ -311,16 +314,38 @@ class _Certificate:
             lower.append(np.asarray(l_box, dtype=float))
             upper.append(np.asarray(u_box, dtype=float))
         self._r = np.vstack(rows)
-        lo, hi = np.concatenate(lower), np.concatenate(upper)
-        lo_ok, hi_ok = np.isfinite(lo) & (lo > -1e19), np.isfinite(hi) & (hi < 1e19)
-        both = lo_ok & hi_ok
-        self._a = np.where(both, 0.5 * (hi + lo), np.where(hi_ok, hi, np.where(lo_ok, lo, 0.0)))
-        self._half = np.where(both, 0.5 * (hi - lo), 0.0)
+        self._n_c = len(c)
+        self._lo, self._hi = lo, hi = np.concatenate(lower), np.concatenate(upper)
+        self._ok = lo_ok, hi_ok = _finite_bounds(lo, hi)
+        self._set_bounds()
         self._x, self._z, self._v = x, z, np.empty(len(lo))
         self._pos = _rows(hi_ok & ~lo_ok)  # rows whose z must be >= 0 (upper bound only)
         self._neg = _rows(lo_ok & ~hi_ok)  # z <= 0
         self._free = _rows(~lo_ok & ~hi_ok)  # z = 0
         self._tol = settings.eps_abs
+
+    def _set_bounds(self) -> None:
+        (lo_ok, hi_ok), lo, hi = self._ok, self._lo, self._hi
+        both = lo_ok & hi_ok
+        self._a = np.where(both, 0.5 * (hi + lo), np.where(hi_ok, hi, np.where(lo_ok, lo, 0.0)))
+        self._half = np.where(both, 0.5 * (hi - lo), 0.0)
+
+    def refresh(self, C, l, u) -> bool:  # noqa: E741
+        """Take new rows ``C`` and bounds ``l``, ``u`` (the box unchanged) in place; False if their
+        shape or which bounds are finite changed (then a new certificate is needed). Hot path of
+        the HROM MPC, whose angle rows change every step."""
+        n_c = self._n_c
+        if sps.issparse(C) or np.shape(C) != (n_c, self._r.shape[1]):
+            return False
+        lo, hi = self._lo.copy(), self._hi.copy()
+        lo[:n_c], hi[:n_c] = l, u
+        ok = _finite_bounds(lo, hi)
+        if not (np.array_equal(ok[0], self._ok[0]) and np.array_equal(ok[1], self._ok[1])):
+            return False
+        self._r[:n_c] = C
+        self._lo, self._hi = lo, hi
+        self._set_bounds()
+        return True
 
     def holds(self) -> bool:
         z, tol = self._z, self._tol
@@ -333,6 +358,11 @@ class _Certificate:
         np.matmul(self._r, self._x, out=self._v)
         gap = z @ (self._a - self._v) + np.abs(z) @ self._half
         return gap <= self.gap_tol
+
+
+def _finite_bounds(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which lower and upper bounds are present (finite and within ProxSuite's 1e19 infinity)."""
+    return np.isfinite(lo) & (lo > -1e19), np.isfinite(hi) & (hi < 1e19)
 
 
 def _rows(mask: np.ndarray) -> slice | np.ndarray | None:

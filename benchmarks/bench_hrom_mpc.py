@@ -1,0 +1,171 @@
+"""The MPC on the full 3D HROM beside the VLIP MPC: its step, its QP against peers, its closed loop.
+
+1. One step of each MPC, measured like ``Mpc.solve`` (the whole call: linearisation, exact ZOH,
+   condensing, the QP, its certificate, the checks), over the 1000 steps of the paper's 10 s climb
+   on the HROM plant: median and p99; the VLIP MPC's steps of the same climb beside it (the
+   ``--controller vlip`` run). Targets: the HROM MPC's step median <= 150 us, p99 <= 400 us.
+2. Dense (condensed) against sparse: the HROM MPC's step in both forms on the same climb.
+3. The QP alone, on the 1000 recorded QPs of the climb, solved in sequence (warm where the solver
+   can): ProxSuite (as built here: warm-started, its own C++ solve time too), DAQP (dual active
+   set, cold), Clarabel (interior point, cold); medians and p99 and the ratio to ProxSuite.
+4. The closed loop: the 10 s climb with each controller, wall time and the factor to real time
+   (target >= 20x), split into MPC, controller, plant and the rest.
+
+Run with the wair environment (``make bench``). Writes ``benchmarks/results/hrom_mpc.md``. The
+machine is shared and noisy: medians of ``PASSES`` runs, ratios taken within one run.
+"""
+
+from __future__ import annotations
+
+import time
+
+import clarabel
+import daqp
+import numpy as np
+import proxsuite
+from _report import machine, write_result
+from scipy import sparse
+
+from wair.control.hrom import HromSettings
+from wair.control.hrom_mpc_config import HromMpcSettings
+from wair.control.qp import solve_exact
+from wair.sim.hrom import closed_loop
+from wair.sim.hrom_mpc import MpcLoop
+from wair.sim.scenario import Scenario
+
+PASSES = 3
+STEP_MEDIAN_US, STEP_P99_US, REAL_TIME = 150.0, 400.0, 20.0
+
+
+def _runs(settings: HromSettings, scenario: Scenario):
+    """The median-wall-time run of PASSES closed loops."""
+    closed_loop(Scenario(duration=0.2), settings)  # warm imports and caches
+    runs = sorted((closed_loop(scenario, settings) for _ in range(PASSES)), key=lambda r: r.wall_time_s)
+    return runs[len(runs) // 2]
+
+
+def _stats(us: np.ndarray) -> str:
+    return f"{np.median(us):8.1f} | {np.percentile(us, 99):8.1f} | {np.max(us):9.1f}"
+
+
+def _recorded_qps(scenario: Scenario) -> list:
+    """The HROM MPC's QP of every step of the climb (dense form)."""
+    loop = MpcLoop(scenario, HromSettings(controller="hrom-mpc"))
+    out = []
+    for k in range(scenario.steps):
+        if loop.step(k) is not None:
+            break
+        out.append(loop.hmpc.qp())
+    return out
+
+
+def _proxsuite(qps: list) -> tuple[np.ndarray, np.ndarray]:
+    """(wall us, ProxSuite's own solve time us) of update + warm solve over the sequence."""
+    d0, eps = qps[0], HromMpcSettings().eps_abs
+    qp = proxsuite.proxqp.dense.QP(len(d0.g), 0, len(d0.C), True)
+    qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.compute_timings = eps, 0.0, True
+    qp.init(d0.H, d0.g, None, None, d0.C, d0.l, d0.u, d0.lb, d0.ub)
+    qp.solve()
+    qp.settings.initial_guess = proxsuite.proxqp.WARM_START_WITH_PREVIOUS_RESULT
+    wall, own = [], []
+    for d in qps[1:]:
+        t = time.perf_counter_ns()
+        qp.update(H=d.H, g=d.g, C=d.C, l=d.l, u=d.u)
+        qp.solve()
+        wall.append((time.perf_counter_ns() - t) * 1e-3)
+        own.append(qp.results.info.solve_time + qp.results.info.setup_time)
+    return np.array(wall), np.array(own)
+
+
+def _daqp(qps: list) -> np.ndarray:
+    out = []
+    for d in qps[1:]:
+        data = {"H": d.H, "g": d.g, "C": d.C, "l": d.l, "u": d.u, "l_box": d.lb, "u_box": d.ub}
+        t = time.perf_counter_ns()
+        solve_exact(data)
+        out.append((time.perf_counter_ns() - t) * 1e-3)
+    return np.array(out)
+
+
+def _clarabel(qps: list) -> np.ndarray:
+    """Clarabel on C W <= u (rows with a finite upper bound), -C W <= -l, and the box."""
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    out = []
+    for d in qps[1:]:
+        n = len(d.g)
+        a = np.vstack([d.C, -d.C, np.eye(n), -np.eye(n)])
+        b = np.concatenate([d.u, -d.l, d.ub, -d.lb])
+        keep = np.abs(b) < 1e19
+        t = time.perf_counter_ns()
+        solver = clarabel.DefaultSolver(
+            sparse.csc_matrix(np.triu(d.H)),
+            d.g,
+            sparse.csc_matrix(a[keep]),
+            b[keep],
+            [clarabel.NonnegativeConeT(int(keep.sum()))],
+            settings,
+        )
+        solver.solve()
+        out.append((time.perf_counter_ns() - t) * 1e-3)
+    return np.array(out)
+
+
+def main() -> None:
+    scenario = Scenario()
+    runs = {
+        "vlip": _runs(HromSettings(), scenario),
+        "hrom-mpc": _runs(HromSettings(controller="hrom-mpc"), scenario),
+        "hrom-mpc, sparse": _runs(
+            HromSettings(controller="hrom-mpc", mpc=HromMpcSettings(qp_form="sparse")), scenario
+        ),
+    }
+    lines = [
+        "# The HROM MPC beside the VLIP MPC",
+        "",
+        f"Machine: {machine(np, proxsuite, clarabel)}",
+        "",
+        "## 1-2. One MPC step (the whole call), the paper's 10 s climb on the HROM plant",
+        "",
+        "| controller | median us | p99 us | max us | target |",
+        "|---|---|---|---|---|",
+    ]
+    for name, run in runs.items():
+        target = f"median <= {STEP_MEDIAN_US:g}, p99 <= {STEP_P99_US:g}" if name == "hrom-mpc" else ""
+        lines.append(f"| {name} | {_stats(run.log['solve_us'])} | {target} |")
+    vlip_mid, mpc_mid = np.median(runs["vlip"].log["solve_us"]), np.median(runs["hrom-mpc"].log["solve_us"])
+    lines += ["", f"HROM MPC / VLIP MPC step, median: {mpc_mid / vlip_mid:.1f}x", ""]
+    qps = _recorded_qps(scenario)
+    wall, own = _proxsuite(qps)
+    peers = {"ProxSuite (update + warm solve)": wall, "ProxSuite's own setup + solve time": own}
+    peers |= {"DAQP (cold)": _daqp(qps), "Clarabel (cold)": _clarabel(qps)}
+    d0 = qps[0]
+    lines += [
+        f"## 3. The QP alone: {len(qps)} recorded QPs, {len(d0.g)} variables, {len(d0.C)} rows, "
+        f"{len(d0.g)} bounds",
+        "",
+        "| solver | median us | p99 us | max us | median / ProxSuite |",
+        "|---|---|---|---|---|",
+    ]
+    for name, us in peers.items():
+        lines.append(f"| {name} | {_stats(us)} | {np.median(us) / np.median(wall):.2f} |")
+    lines += [
+        "",
+        "## 4. The closed loop: 10 s of the climb",
+        "",
+        "| controller | wall s | x real time | MPC s | controller s | plant s | other s | success |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, run in runs.items():
+        t = run.timings
+        ok = run.stop is None and not any(f.any() for f in run.flags.values())
+        lines.append(
+            f"| {name} | {run.wall_time_s:.3f} | {scenario.duration / run.wall_time_s:.1f} | "
+            f"{t['mpc']:.3f} | {t['controller']:.3f} | {t['plant']:.3f} | {t['other']:.3f} | {ok} |"
+        )
+    lines += ["", f"Target: >= {REAL_TIME:g}x real time."]
+    write_result("hrom_mpc.md", "\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
