@@ -20,7 +20,6 @@ from __future__ import annotations
 import time
 
 import clarabel
-import daqp
 import numpy as np
 import proxsuite
 from _report import machine, write_result
