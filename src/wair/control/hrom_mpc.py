@@ -180,25 +180,31 @@ class HromMpc:
             )
             if status == SOLVED:
                 self._plan, self._plan_age = plan, 0
-                v = plan[0]
+                v = self._clipped(plan[0])
             else:
                 self._plan_age += 1
                 if self._plan is not None and self._plan_age < self.horizon:
-                    v, fallback = self._plan[self._plan_age], "plan"
+                    v, fallback = self._clipped(self._plan[self._plan_age]), "plan"
                 else:
                     v, fallback = self._last, "hold"
                 plan, predicted = np.full((self.horizon, N_STEP), np.nan), np.full((self.horizon, 12), np.nan)
-            self._last = v = np.array(v)
-            if self._cone is not None:  # into the exact cone: the QP's answer leaves it by its tolerance
-                v[6:] = self._cone.clip(v[6:].reshape(4, 3)).ravel()
+            self._last = v
             u = self.selection(tuple(stances[0])) @ v
             t = (time.perf_counter_ns() - t0) * 1e-3
         return HromMpcResult(u, plan, predicted, status, fallback, iterations, t)
 
+    def _clipped(self, v: np.ndarray) -> np.ndarray:
+        """A copy of the step inputs ``v`` with the fans' thrusts in their exact cones (the QP's
+        answer leaves them by its tolerance, 1e-8 N at most)."""
+        v = np.array(v)
+        if self._cone is not None:
+            v[6:] = self._cone.clip(v[6:].reshape(4, 3)).ravel()
+        return v
+
     def _step(self, x, refs, stances, feet):
         """(status, fallback, iterations, plan (horizon, 18) or None, predicted (horizon, 12) or None)."""
         n, pred = self.horizon, self.prediction
-        if not (np.isfinite(x).all() and np.isfinite(refs).all()):
+        if not (np.isfinite(x).all() and np.isfinite(refs).all() and np.isfinite(feet).all()):
             return "not_finite", "", 0, None, None
         models = self.models(x, stances, feet)
         gamma, z = pred.condense(x, models)

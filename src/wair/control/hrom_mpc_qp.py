@@ -127,6 +127,12 @@ class PredictionQp:
         self._lo = np.concatenate([np.full(n_rows, -_INF), np.zeros(2 * n)])
         self._hi = np.zeros(n_rows + 2 * n)
         self._a0, self._b0 = np.zeros((0, nv)), np.zeros(0)
+        # The sparse form's pattern of Gamma, zeros kept: ProxSuite's sparse update ignores a matrix
+        # whose pattern changed (measured: an exact zero of Gamma at rest drops from scipy's CSC).
+        mask = np.zeros((12 * n, nv), dtype=bool)
+        for k, b in enumerate(self._block_of):
+            mask[12 * k : 12 * k + 12, : N_STEP * (b + 1)] = True
+        self._pattern = np.nonzero(mask)
         self._qp_settings = QpSettings(
             eps_abs=settings.eps_abs, max_iter=settings.max_iter, rescue=settings.rescue
         )
@@ -218,7 +224,9 @@ class PredictionQp:
         w_blocks = sps.block_diag(list(self.weights))
         h = sps.block_diag([sps.csc_matrix(self._r), w_blocks]).tocsc()
         g = np.concatenate([self._w, -(w_blocks @ refs)])
-        a = sps.hstack([sps.csc_matrix(-gamma), sps.identity(nx)]).tocsc()
+        r, k = self._pattern
+        rows, cols = np.concatenate([r, np.arange(nx)]), np.concatenate([k, nv + np.arange(nx)])
+        a = sps.csc_matrix((np.concatenate([-gamma[r, k], np.ones(nx)]), (rows, cols)), shape=(nx, nv + nx))
         idx = self._angle_rows
         sel = sps.csc_matrix((np.ones(2 * n), (np.arange(2 * n), nv + idx)), shape=(2 * n, nv + nx))
         c = sps.vstack(
