@@ -133,3 +133,51 @@ def test_the_cli_offers_the_plants_of_the_one_table():
     from wair.sim.plants import PLANTS
 
     assert cli.PLANT_NAMES == tuple(PLANTS)
+
+
+def test_the_cli_offers_the_controllers_of_each_plant():
+    from wair import cli
+    from wair.control.hrom import CONTROLLERS
+    from wair.sim.plants import PLANTS
+
+    assert cli.CONTROLLER_NAMES == CONTROLLERS
+    assert cli.PLANT_CONTROLLERS == {name: plant.controllers for name, plant in PLANTS.items()}
+
+
+def test_each_run_has_its_controller_in_the_pool() -> None:
+    """Settings one per scenario reach the workers (as plain dicts, the MPC's settings nested)."""
+    from wair.control.hrom import HromSettings
+
+    scenarios = [Scenario(slope_deg=30.0, duration=0.05)] * 2
+    settings = [HromSettings(controller="hrom-mpc"), HromSettings()]
+    summaries = sweep.run_sweep(scenarios, "hrom", jobs=2, settings=settings)
+    assert [s["controller"] for s in summaries] == ["hrom-mpc", "vlip"]
+    assert summaries[0]["hrom"]["settings"]["mpc"]["foot_force_min"] == 2.5
+
+
+def test_a_controller_the_plant_lacks_is_refused() -> None:
+    from wair.control.hrom import HromSettings
+    from wair.sim.plants import PLANTS
+
+    s = Scenario(duration=0.05)
+    with pytest.raises(ValueError, match="settings: the vlip plant takes the controllers"):
+        sweep.run_sweep([s], "vlip", settings=HromSettings(controller="hrom-mpc"))
+    with pytest.raises(ValueError, match="settings: expected None, an HromSettings or 2 of them"):
+        sweep.run_sweep([s, s], "hrom", settings=[HromSettings()])
+    with pytest.raises(ValueError, match="controller"):
+        PLANTS["vlip"].run(s, None, "hrom-mpc")
+    assert PLANTS["vlip"].run(s).summary["controller"] == "vlip"
+
+
+def test_the_grid_of_a_sweep() -> None:
+    """Controller, fan model, mu, slope, outermost first; a fan model is the fans' deflection."""
+    base = Scenario(duration=0.05, params={"mass": 8.5})
+    scenarios, settings = sweep.grid(base, "hrom", [0.0, 40.0], [0.5], [20.0, 180.0], ("vlip", "hrom-mpc"))
+    assert [s.controller for s in settings] == ["vlip"] * 4 + ["hrom-mpc"] * 4
+    assert [s.slope_deg for s in scenarios] == [0.0, 40.0] * 4
+    deflections = [s.husky_params().thruster_deflection for s in scenarios[:4]]
+    assert deflections == pytest.approx([0.3490658503988659] * 2 + [3.141592653589793] * 2)
+    assert all(s.params["mass"] == 8.5 for s in scenarios)
+    assert sweep.grid(base, "vlip", [0.0], [0.5, 1.0])[1] is None
+    with pytest.raises(ValueError, match="deflection"):
+        sweep.grid(base, "hrom", [0.0], [0.5], [float("nan")])

@@ -1,8 +1,8 @@
 """Command line: ``wair simulate`` (one climb, its log, summary and figures) and ``wair sweep``.
 
-``wair simulate [--slope DEG] [--mu MU] [--horizon N] [--dt S] [--duration S]
-[--discretisation euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom] [--no-figures]
-[--out DIR]`` writes into DIR (default ``out/sim``):
+``wair simulate [--slope DEG] [--mu MU] [--horizon N] [--dt S] [--duration S] [--discretisation
+euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom] [--controller vlip|hrom-mpc] [--push-force
+FX,FY,FZ --push-time S --push-duration S] [--no-figures] [--out DIR]`` writes into DIR (``out/sim``):
 
 - ``log.csv``: one row per MPC step, the columns of ``wair.sim.schema.LOG_COLUMNS``: t (s); the
   state x (m), xdot (m/s) at the sample; the reference x_ref, xdot_ref; the COP x_cop (m); the
@@ -15,7 +15,9 @@
 
 ``wair sweep --slopes 0:90:10 [--mu MU ...] [--jobs N] [...]`` runs the scenario at each slope
 (and each mu) in parallel processes and writes ``sweep.csv``, ``sweep.json`` and ``sweep.png``
-into DIR (default ``out/sweep``).
+into DIR (default ``out/sweep``); on the HROM, ``--deflection DEG ...`` (fan models) and
+``--compare-controllers`` (every controller) run each cell per fan model and controller, and add
+the chart of the steepest slope climbed against the static bound (``wair.report.climb_chart``).
 
 ``wair design [--slopes 0:90:5] [--mu 0.3 0.5 1.0] [--deflection 0 20 45 180] [--stance pair|four]
 [--max-thrust N] [--lambda-min N] [--roll]`` writes the least thrust a climb needs
@@ -30,14 +32,18 @@ complete, and files in DIR that wair did not write stay. Results reach disk what
 stdout (closed pipe, full disk). Exit status: 0 success, 1 a failed run, 2 bad input, 128 + N on
 signal N (130 Ctrl-C, 143 SIGTERM). A progress bar (tqdm) is drawn on stderr when it is a terminal.
 
-``--plant hrom`` runs the same scenario on the HROM (``wair.sim.hrom.run_hrom``) and writes its
-outputs (``wair.report.outputs``); ``wair sweep`` runs every cell through ``wair.sim.sweep.run_sweep``.
-This module only parses, reports progress and maps outcomes to exit statuses.
+``--plant hrom`` runs the scenario on the HROM (``wair.sim.hrom.run_hrom``, its files
+``wair.report.outputs``) under ``--controller vlip`` (the VLIP MPC over the HROM controller,
+default) or ``hrom-mpc`` (the MPC on the full HROM), pushed by ``--push-force`` (N, slope frame:
+x along, y lateral, z normal; ``--push-force=-5,0,0`` for a negative first); the VLIP plant takes
+neither (exit 2). A sweep runs through ``wair.sim.sweep.run_sweep``. This module only parses,
+reports progress and maps outcomes to exit statuses.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -53,8 +59,11 @@ from .report.folder import OutputDir, OutputFolderError
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
-#: The plants of ``wair.sim.plants.PLANTS`` (kept here so that ``--help`` imports no simulator).
-PLANT_NAMES = ("vlip", "hrom")
+#: The controllers of ``wair.control.hrom.CONTROLLERS``, and the plants of
+#: ``wair.sim.plants.PLANTS`` with theirs (kept here so that ``--help`` imports no simulator).
+CONTROLLER_NAMES = ("vlip", "hrom-mpc")
+PLANT_CONTROLLERS = {"vlip": ("vlip",), "hrom": CONTROLLER_NAMES}
+PLANT_NAMES = tuple(PLANT_CONTROLLERS)
 
 
 class UsageError(Exception):
@@ -126,20 +135,38 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _add_scenario_args(p: argparse.ArgumentParser, defaults) -> None:
+def _forces(text: str) -> tuple[float, float, float]:
+    """argparse type of a force: "FX,FY,FZ", three numbers (N)."""
+    try:
+        x, y, z = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three forces FX,FY,FZ (N), got {text[:40]!r}") from None
+    return x, y, z
+
+
+def _add_scenario_args(p: argparse.ArgumentParser, defaults):
+    """The options of a run's scenario, plant and controller; the group that holds --controller."""
     p.add_argument("--horizon", type=_positive_int, default=defaults.horizon, help="MPC horizon, steps")
     p.add_argument("--dt", type=float, default=defaults.dt, help="MPC step and prediction step, s")
     p.add_argument("--duration", type=float, default=defaults.duration, help="simulated time, s")
     p.add_argument("--discretisation", choices=("euler", "zoh"), default=defaults.discretisation)
     p.add_argument(
-        "--qp-form",
-        "--backend",
-        dest="qp_form",
-        choices=("dense", "sparse"),
-        default=defaults.qp_form,
+        "--qp-form", "--backend", dest="qp_form", choices=("dense", "sparse"), default=defaults.qp_form,
         help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
-    )
+    )  # fmt: skip
     p.add_argument("--plant", choices=PLANT_NAMES, default="vlip", help="plant model (hrom: wair.sim.hrom)")
+    controller = p.add_mutually_exclusive_group()
+    controller.add_argument(
+        "--controller", choices=CONTROLLER_NAMES, default=None,
+        help="the HROM's controller: vlip (the VLIP MPC over the HROM controller; default) or hrom-mpc",
+    )  # fmt: skip
+    p.add_argument(
+        "--push-force", type=_forces, default=defaults.push_force, metavar="FX,FY,FZ",
+        help="a push on the HROM's COM, N, slope frame: x along, y lateral, z normal (default 0,0,0)",
+    )  # fmt: skip
+    p.add_argument("--push-time", type=float, default=defaults.push_time, help="when the push starts, s")
+    p.add_argument("--push-duration", type=float, default=defaults.push_duration, help="how long it lasts, s")
+    return controller
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -158,13 +185,17 @@ def build_parser() -> argparse.ArgumentParser:
     pw = sub.add_parser("sweep", help="run the climb across slopes, write a table and a plot")
     pw.add_argument("--slopes", default="0:90:10", help="START:STOP:STEP (stop included) or a,b,c; degrees")
     pw.add_argument(
-        "--mu",
-        type=float,
-        nargs="+",
-        default=[d.mu],
-        help=f"one or more friction coefficients in (0, {MU_MAX:g}]",
+        "--mu", type=float, nargs="+", default=[d.mu], help=f"friction coefficients in (0, {MU_MAX:g}]"
     )
-    _add_scenario_args(pw, d)
+    controller = _add_scenario_args(pw, d)
+    pw.add_argument(
+        "--deflection", type=float, nargs="+", default=None,
+        help="fan models (--plant hrom): deflection half-angles, degrees in [0, 180] (180: free)",
+    )  # fmt: skip
+    controller.add_argument(
+        "--compare-controllers", action="store_true",
+        help="run every controller (--plant hrom); chart the steepest slope against the static bound",
+    )  # fmt: skip
     pw.add_argument(
         "--jobs", type=_positive_int, default=None, help="parallel processes (default: all cores)"
     )
@@ -188,28 +219,43 @@ def _add_design_parser(sub) -> None:
     pd.add_argument("--out", default="out/design", help="output folder (default out/design)")
 
 
-def _hrom(run) -> str:
-    """The HROM's own figures of a run's summary, for the report line."""
-    h = run.summary["hrom"]
-    needed = h["thrust"]["needed_max_N"]  # None: no thrust within the fans' cones met the need
-    return (
-        f"attitude error max {h['attitude']['max_error_deg']:.1f} deg, thrust needed max "
-        f"{'beyond the cones' if needed is None else f'{needed:.1f} N'} of "
-        f"{h['thrust']['limit_per_thruster_N']:g} N, "
-        f"fans' weight share {h['thrust']['weight_share_mean']:.3f}"
-    )
+def _checked(make, *args, **kwargs):
+    """``make(*args, **kwargs)``, its ValueError a UsageError that names the option."""
+    try:
+        return make(*args, **kwargs)
+    except ValueError as err:
+        raise UsageError(_option_names(str(err))) from None
 
 
 def _scenario(args, slope: float, mu: float):
     from .sim.scenario import Scenario
 
-    try:
-        return Scenario(
-            slope_deg=slope, mu=mu, horizon=args.horizon, dt=args.dt, duration=args.duration,
-            discretisation=args.discretisation, qp_form=args.qp_form,
-        )  # fmt: skip
-    except ValueError as err:
-        raise UsageError(_option_names(str(err))) from None
+    return _checked(
+        Scenario, slope_deg=slope, mu=mu, horizon=args.horizon, dt=args.dt, duration=args.duration,
+        discretisation=args.discretisation, qp_form=args.qp_form,
+        push_force=args.push_force, push_time=args.push_time, push_duration=args.push_duration,
+    )  # fmt: skip
+
+
+def _controllers(args) -> tuple[str, ...]:
+    """The run's controller (the plant's every one with --compare-controllers); UsageError (one
+    line) for an option the plant does not take."""
+    allowed = PLANT_CONTROLLERS[args.plant]
+    if args.controller not in (None, *allowed):
+        raise UsageError(f"--controller: expected {' or '.join(allowed)} with --plant {args.plant} "
+                         f"(hrom-mpc runs on --plant hrom), got {args.controller}")  # fmt: skip
+    given = {"--push-force": any(args.push_force), "--deflection": getattr(args, "deflection", None),
+             "--compare-controllers": getattr(args, "compare_controllers", False)}  # fmt: skip
+    for option in (o for o, value in given.items() if value and args.plant == "vlip"):
+        raise UsageError(f"{option}: expected --plant hrom (the VLIP plant: one controller, no body to push)")
+    return allowed if getattr(args, "compare_controllers", False) else (args.controller or allowed[0],)
+
+
+def _in_range(option: str, values, ok, expected: str) -> None:
+    """Refuse (UsageError, one line) a value of ``option`` that is not finite or not ``ok``."""
+    for v in values:
+        if not ((v is None or math.isfinite(v)) and ok(v)):
+            raise UsageError(f"{option}: expected {expected}, got {v:g}")
 
 
 def _option_names(message: str) -> str:
@@ -242,25 +288,16 @@ def cmd_simulate(args) -> int:
     from .report import outputs
     from .sim.plants import PLANTS
 
+    (controller,) = _controllers(args)
     scenario = _scenario(args, args.slope, args.mu)
     out = OutputDir(args.out)
     t0 = time.perf_counter()
     with out as tmp:
-        run = PLANTS[args.plant](scenario, Progress(f"{args.plant} simulate"))
+        run = PLANTS[args.plant].run(scenario, Progress(f"{args.plant} simulate"), controller)
         t_fig = time.perf_counter()
         outputs.WRITERS[args.plant](run, tmp, not args.no_figures, Progress("figures "))
-        s, st = run.summary, run.summary["solve_time_us"]
-        verdict = "succeeded" if s["success"] else f"FAILED ({s['failure']['constraint']})"
-        print(
-            f"{args.plant.upper()}: {s['steps']} MPC steps in {s['wall_time_s']:.3f} s "
-            f"({s['realtime_factor']:.0f}x real time), "
-            f"step median {st['median']:.1f} us, p99 {st['p99']:.1f} us, {s['qp_failures']} QP failures, "
-            f"{s['fallbacks']['active_set']} QPs solved by the exact rescue; "
-            f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.2f} mm; "
-            + (_hrom(run) + "; " if args.plant == "hrom" else "")
-            + verdict
-            + ("" if args.no_figures else f"; figures {time.perf_counter() - t_fig:.1f} s")
-        )
+        figures = "" if args.no_figures else f"; figures {time.perf_counter() - t_fig:.1f} s"
+        print(outputs.format_run(run.summary) + figures)
         out.commit()
     return _report(out.path, time.perf_counter() - t0, run.summary, f"wair {args.command}")
 
@@ -269,54 +306,28 @@ def cmd_sweep(args) -> int:
     from .report import outputs
     from .sim import sweep
 
-    try:
-        slopes = sweep.parse_slopes(args.slopes)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
-    scenarios = [_scenario(args, s, mu) for mu in args.mu for s in slopes]
+    slopes, controllers = _checked(sweep.parse_slopes, args.slopes), _controllers(args)
+    base = _scenario(args, slopes[0], args.mu[0])
+    scenarios, per_run = _checked(sweep.grid, base, args.plant, slopes, args.mu, args.deflection, controllers)
     out = OutputDir(args.out)
     t0 = time.perf_counter()
     with out as tmp:
-        summaries = sweep.run_sweep(
-            scenarios, args.plant, args.jobs, Progress(f"sweep {len(scenarios)} runs")
-        )
-        title = f"{args.plant.upper()} climb across slopes, {args.duration:g} s each"
-        outputs.write_sweep(summaries, tmp, title)
-        print(outputs.format_table([outputs.table_row(s) for s in summaries]))
-        failed = sum(not s["success"] for s in summaries)
-        print(
-            f"{len(summaries) - failed} of {len(summaries)} runs succeeded"
-            + (f", {failed} failed" if failed else "")
-        )
+        bar = Progress(f"sweep {len(scenarios)} runs")
+        summaries = sweep.run_sweep(scenarios, args.plant, args.jobs, bar, per_run)
+        print(outputs.write_sweeps(summaries, tmp, args.compare_controllers or args.deflection is not None))
         out.commit()
     return _report(out.path, time.perf_counter() - t0)
 
 
 def _design_numbers(args) -> None:
     """Refuse (UsageError, one line) a design argument out of its range, before anything runs."""
-    import math
-
     from .params import FORCE_MAX, MU_MAX
 
-    for option, values, ok, expected in (
-        ("--mu", args.mu, lambda v: 0 < v <= MU_MAX, f"friction coefficients in (0, {MU_MAX:g}]"),
-        ("--deflection", args.deflection, lambda v: 0 <= v <= 180, "angles in [0, 180] degrees"),
-        (
-            "--max-thrust",
-            [args.max_thrust],
-            lambda v: v is None or 0 < v <= FORCE_MAX,
-            "a thrust in (0, 1e5] N",
-        ),
-        (
-            "--lambda-min",
-            [args.lambda_min],
-            lambda v: v is None or 0 <= v <= FORCE_MAX,
-            "a force in [0, 1e5] N",
-        ),
-    ):
-        for v in values:
-            if not ((v is None or math.isfinite(v)) and ok(v)):
-                raise UsageError(f"{option}: expected {expected}, got {v:g}")
+    _in_range("--mu", args.mu, lambda v: 0 < v <= MU_MAX, f"friction coefficients in (0, {MU_MAX:g}]")
+    _in_range("--deflection", args.deflection, lambda v: 0 <= v <= 180, "angles in [0, 180] degrees")
+    thrust, force = lambda v: v is None or 0 < v <= FORCE_MAX, lambda v: v is None or 0 <= v <= FORCE_MAX
+    _in_range("--max-thrust", [args.max_thrust], thrust, "a thrust in (0, 1e5] N")
+    _in_range("--lambda-min", [args.lambda_min], force, "a force in [0, 1e5] N")
 
 
 def cmd_design(args) -> int:
@@ -324,14 +335,10 @@ def cmd_design(args) -> int:
     from .sim.sweep import parse_slopes
     from .statics import StaticsSettings
 
-    try:
-        slopes = parse_slopes(args.slopes)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
+    slopes = _checked(parse_slopes, args.slopes)
     _design_numbers(args)
-    settings = StaticsSettings(roll=None if args.roll else 0.0)
-    if args.lambda_min is not None:
-        settings = StaticsSettings(lambda_min=args.lambda_min, roll=settings.roll)
+    least = {} if args.lambda_min is None else {"lambda_min": args.lambda_min}
+    settings = StaticsSettings(roll=None if args.roll else 0.0, **least)
     cases = len(slopes) * len(args.mu) * len(args.deflection)
     out = OutputDir(args.out)
     t0 = time.perf_counter()

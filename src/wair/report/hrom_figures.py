@@ -147,9 +147,19 @@ def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Pa
     return save(fig, path)
 
 
-def plot_thrust(log: dict, f_max: float, path: Path, title: str = "", deflection: float = math.pi) -> Path:
+def plot_thrust(
+    log: dict,
+    f_max: float,
+    path: Path,
+    title: str = "",
+    deflection: float = math.pi,
+    controller: str = "vlip",
+) -> Path:
     """Each fan's thrust against the limit and what the task needs, its angle from its axis
-    against the cone (``deflection``, rad; pi: free direction), the fans' wrench."""
+    against the cone (``deflection``, rad; pi: free direction), the fans' wrench. Under the
+    ``controller`` "hrom-mpc" the MPC chooses the thrusts itself: no eq. 10 force and no wrench
+    to allocate, so neither the VLIP's force nor the allocation's need is drawn."""
+    vlip = controller != "hrom-mpc"
     t = log["t"]
     fig, ax = stacked(4, 8.0, 10.0)
     for leg in LEGS:
@@ -159,13 +169,15 @@ def plot_thrust(log: dict, f_max: float, path: Path, title: str = "", deflection
         ax[3].axhline(math.degrees(deflection), color="tab:red", ls=":", label="cone")
     ax[3].set_ylabel("angle from the fan's axis (deg)")
     ax[3].legend(loc="best", fontsize=7, ncol=5)
-    ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed")
+    if vlip:
+        ax[0].plot(t, log["thrust_needed_max"], "k", lw=0.8, ls="--", label="largest needed")
     ax[0].axhline(f_max, color="tab:red", ls=":", label="limit")
     shade(ax[0], t, log["thrust_saturated"] > 0, label="saturated")
     ax[0].set_ylabel("|fan thrust| (N)")
     ax[0].legend(loc="best", fontsize=7, ncol=3)
-    ax[1].plot(t, log["F_x"], color="tab:green", lw=2.5, alpha=0.5, label="F_x VLIP (eq. 10)")
-    ax[1].plot(t, log["F_y"], color="tab:blue", lw=2.5, alpha=0.5, label="F_y VLIP (eq. 10)")
+    if vlip:
+        ax[1].plot(t, log["F_x"], color="tab:green", lw=2.5, alpha=0.5, label="F_x VLIP (eq. 10)")
+        ax[1].plot(t, log["F_y"], color="tab:blue", lw=2.5, alpha=0.5, label="F_y VLIP (eq. 10)")
     ax[1].plot(t, log["thrust_F_s_x"], color="tab:green", lw=1, label="HROM along slope")
     ax[1].plot(t, log["thrust_F_s_z"], color="tab:blue", lw=1, label="HROM normal")
     ax[1].plot(t, log["thrust_F_s_y"], color="0.5", lw=1, label="HROM lateral")

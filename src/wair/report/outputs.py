@@ -7,7 +7,10 @@ A VLIP run (``write_run``): ``log.csv`` (``wair.sim.schema.LOG_COLUMNS``), ``sum
 prediction it is compared with), the VLIP figures drawn from the HROM's COM and
 ``HROM_FIGURES``. A sweep (``write_sweep``): ``sweep.csv`` (one row per run, ``TABLE_COLUMNS``,
 with its verdict), ``sweep.json`` (the summaries) and ``sweep.png``; on the HROM also the
-feasibility map ``hrom_feasibility.csv/.json/.png`` (``FEASIBILITY_COLUMNS``).
+feasibility map ``hrom_feasibility.csv/.json/.png`` (``FEASIBILITY_COLUMNS``). A sweep of several
+controllers or fan models (``write_sweeps``) writes those files per controller and fan model, each
+name prefixed with both (``hrom-mpc_fans20deg_sweep.csv``, ``sweep_groups``), and can write the
+chart of the steepest slope climbed (``wair.report.climb_chart``).
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..sim.schema import LOG_COLUMNS
-from . import hrom_figures, vlip_figures
+from . import climb_chart, hrom_figures, vlip_figures
 from .files import write_json, write_log, write_table
 
 Progress = Callable[[int, int], None] | None
@@ -72,12 +75,12 @@ def write_hrom_run(run, out_dir: str | Path, figures: bool = True, progress: Pro
 
 
 def _hrom_figures(run, out: Path, progress: Progress) -> list[Path]:
-    s, log = run.scenario, run.log
+    s, log, controller = run.scenario, run.log, run.settings.controller
     params = s.husky_params()
-    title = f"HROM, slope {s.slope_deg:g} deg, mu {s.mu:g}"
+    title = f"HROM, {controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
     vlip_log = run.vlip.log if run.vlip is not None else None
     jobs = [
-        lambda: vlip_figures.write_figures(log, s, out),
+        lambda: vlip_figures.write_figures(log, s, out, label=f"HROM, {controller}"),
         lambda: hrom_figures.plot_com(
             log, vlip_log, out / "hrom_com.png", title + ": COM, VLIP prediction vs HROM", params.vlip_height
         ),
@@ -87,7 +90,12 @@ def _hrom_figures(run, out: Path, progress: Progress) -> list[Path]:
         lambda: hrom_figures.plot_feet(log, s.mu, out / "hrom_feet.png", title),
         lambda: hrom_figures.plot_legs(log, params, out / "hrom_legs.png", title),
         lambda: hrom_figures.plot_thrust(
-            log, params.thruster_max_thrust, out / "hrom_thrust.png", title, params.thruster_deflection
+            log,
+            params.thruster_max_thrust,
+            out / "hrom_thrust.png",
+            title,
+            params.thruster_deflection,
+            controller,
         ),
         lambda: hrom_figures.animate(log, params, s.slope, out / "hrom_animation.gif"),
     ]
@@ -187,25 +195,97 @@ def feasibility_row(summary: dict) -> dict:
 WRITERS = {"vlip": write_run, "hrom": write_hrom_run}
 
 
-def write_sweep(summaries: Sequence[dict], out_dir: str | Path, title: str = "") -> list[Path]:
+def write_sweep(
+    summaries: Sequence[dict], out_dir: str | Path, title: str = "", prefix: str = ""
+) -> list[Path]:
     """``sweep.csv``, ``sweep.json`` and ``sweep.png`` of a sweep's summaries into ``out_dir``
-    (existing); for HROM summaries also ``hrom_feasibility.csv``, ``.json`` and ``.png``."""
+    (existing); for HROM summaries also ``hrom_feasibility.csv``, ``.json`` and ``.png``; every
+    name after ``prefix``."""
     out = Path(out_dir)
     rows = [table_row(s) for s in summaries]
     paths = [
-        write_table(out / "sweep.csv", TABLE_COLUMNS, rows),
-        write_json(out / "sweep.json", list(summaries)),
-        vlip_figures.sweep_figure(rows, out / "sweep.png", title=title),
+        write_table(out / f"{prefix}sweep.csv", TABLE_COLUMNS, rows),
+        write_json(out / f"{prefix}sweep.json", list(summaries)),
+        vlip_figures.sweep_figure(rows, out / f"{prefix}sweep.png", title=title),
     ]
     if summaries and all(s["plant"] == "hrom" for s in summaries):
         feasibility = [feasibility_row(s) for s in summaries]
         f_max = summaries[0]["hrom"]["thrust"]["limit_per_thruster_N"]
+        name = f"{prefix}hrom_feasibility"
         paths += [
-            write_table(out / "hrom_feasibility.csv", FEASIBILITY_COLUMNS, feasibility),
-            write_json(out / "hrom_feasibility.json", feasibility),
-            hrom_figures.plot_feasibility(feasibility, f_max, out / "hrom_feasibility.png"),
+            write_table(out / f"{name}.csv", FEASIBILITY_COLUMNS, feasibility),
+            write_json(out / f"{name}.json", feasibility),
+            hrom_figures.plot_feasibility(feasibility, f_max, out / f"{name}.png"),
         ]
     return paths
+
+
+def sweep_groups(summaries: Sequence[dict]) -> dict[str, list[dict]]:
+    """A sweep's summaries by controller and fan model, in their order: file-name prefix (e.g.
+    "hrom-mpc_fans20deg_"; the VLIP plant's, which has no fan model, "vlip_") -> summaries."""
+    groups: dict[str, list[dict]] = {}
+    for s in summaries:
+        fans = f"fans{climb_chart.fan_deflection_deg(s):g}deg_" if s["plant"] == "hrom" else ""
+        groups.setdefault(f"{s['controller']}_{fans}", []).append(s)
+    return groups
+
+
+def write_sweeps(summaries: Sequence[dict], out_dir: str | Path, chart: bool = False) -> str:
+    """A sweep's files into ``out_dir`` (existing): ``write_sweep`` of its summaries, or where
+    they hold several controllers or fan models, of each group of ``sweep_groups`` under its
+    prefix; with ``chart`` (HROM summaries) also ``climb_chart.write_climb``. Returns the report
+    for the terminal: each group's ``format_table``, with ``chart`` the steepest slopes, and how
+    many runs succeeded."""
+    groups, text, first = sweep_groups(summaries), [], summaries[0]
+    controllers = " and ".join(dict.fromkeys(s["controller"] for s in summaries))
+    which = f" ({controllers})" if first["plant"] == "hrom" else ""
+    title = f"{first['plant'].upper()}{which} climb across slopes, {first['inputs']['duration']:g} s each"
+    for prefix, group in groups.items():
+        name = "" if len(groups) == 1 else prefix
+        if name:
+            text.append(f"{prefix.rstrip('_')}:")
+        write_sweep(group, out_dir, f"{title}, {prefix.rstrip('_')}" if name else title, name)
+        text.append(format_table([table_row(s) for s in group]))
+    if chart:
+        climb_chart.write_climb(summaries, out_dir, title)
+        text.append(
+            climb_chart.format_steepest(climb_chart.steepest_rows([climb_chart.cell(s) for s in summaries]))
+        )
+    failed = sum(not s["success"] for s in summaries)
+    text.append(
+        f"{len(summaries) - failed} of {len(summaries)} runs succeeded"
+        + (f", {failed} failed" if failed else "")
+    )
+    return "\n".join(text)
+
+
+def format_run(summary: dict) -> str:
+    """A run's summary on one line for the terminal: the plant (and on the HROM the controller,
+    the mean total thrust against the static minimum and the HROM's own figures), the MPC's
+    figures, the tracking and the verdict."""
+    s, st, hrom = summary, summary["solve_time_us"], "hrom" in summary
+    text = f"{s['plant'].upper()}: {s['steps']} MPC steps"
+    text += f" of the {s['controller']} controller" if hrom else ""
+    text += (
+        f" in {s['wall_time_s']:.3f} s ({s['realtime_factor']:.0f}x real time), "
+        f"step median {st['median']:.1f} us, p99 {st['p99']:.1f} us, {s['qp_failures']} QP failures, "
+        f"{s['fallbacks']['active_set']} QPs solved by the exact rescue; "
+        f"position RMSE {1e3 * s['tracking']['position_rmse_m']:.2f} mm; "
+    )
+    if hrom:
+        h, thrust = s["hrom"], s["thrust"]
+        needed = h["thrust"]["needed_max_N"]  # None: no thrust within the fans' cones met the need
+        mean, ratio = thrust["mean_total_N"], thrust["mean_over_static_minimum"]
+        text += f"mean total thrust {'-' if mean is None else f'{mean:.1f} N'}"
+        if ratio is not None:
+            text += f" ({ratio:.2f} x the static minimum {thrust['static_minimum_N']:.1f} N)"
+        text += (
+            f", attitude error max {h['attitude']['max_error_deg']:.1f} deg, thrust needed max "
+            f"{'beyond the cones' if needed is None else f'{needed:.1f} N'} of "
+            f"{h['thrust']['limit_per_thruster_N']:g} N, "
+            f"fans' weight share {h['thrust']['weight_share_mean']:.3f}; "
+        )
+    return text + ("succeeded" if s["success"] else f"FAILED ({s['failure']['constraint']})")
 
 
 def format_table(rows: Sequence[dict]) -> str:

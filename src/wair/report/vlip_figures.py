@@ -32,6 +32,11 @@ _BODY_HEIGHT = 0.12  # m
 _HIP_X = 0.15  # m, hips ahead and behind the COM along the body
 
 
+def _named(title: str, label: str) -> str:
+    """``title`` with the run's ``label`` (e.g. "HROM, hrom-mpc": the plant and controller) after it."""
+    return f"{title} ({label})" if label else title
+
+
 def _world(x: np.ndarray, y: np.ndarray, slope: float) -> tuple[np.ndarray, np.ndarray]:
     """World (X, Z) of slope-frame points (x along, y normal), m."""
     c, s = math.cos(slope), math.sin(slope)
@@ -109,7 +114,7 @@ def _force_scale(log: dict) -> float:
     return 0.35 / biggest  # m per N: the largest force is drawn 0.35 m long
 
 
-def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8) -> Path:
+def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8, label: str = "") -> Path:
     slope, y0 = scenario.slope, params.vlip_height
     fig = figure(7.5, 6.0)
     ax = _climb_axes(fig, log, slope, y0)
@@ -142,11 +147,13 @@ def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8) -> 
     ax.plot([], [], color="tab:red", label=f"thrust F at the COM (0.1 m = {0.1 / scale:.0f} N)")
     ax.plot([], [], color="tab:green", label="ground reaction at the COP")
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(f"Fig. 3: VLIP climbing a {scenario.slope_deg:g} deg slope, snapshots")
+    ax.set_title(_named(f"Fig. 3: VLIP climbing a {scenario.slope_deg:g} deg slope, snapshots", label))
     return save(fig, path)
 
 
-def fig3_gif(log: dict, scenario, params, path: Path, frames: int = 50, dpi: int = 60) -> Path:
+def fig3_gif(
+    log: dict, scenario, params, path: Path, frames: int = 50, dpi: int = 60, label: str = ""
+) -> Path:
     from matplotlib.animation import PillowWriter
 
     slope, y0 = scenario.slope, params.vlip_height
@@ -155,7 +162,7 @@ def fig3_gif(log: dict, scenario, params, path: Path, frames: int = 50, dpi: int
     ax = _climb_axes(fig, log, slope, y0)
     robot = _Robot(ax, slope, y0, scenario.foot_spacing, _force_scale(log), "tab:blue")
     label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
-    ax.set_title(f"VLIP on a {scenario.slope_deg:g} deg slope")
+    ax.set_title(_named(f"VLIP on a {scenario.slope_deg:g} deg slope", label))
     duration = float(log["t"][-1] - log["t"][0]) or 1.0
     fps = max(1, round(frames / duration))  # about real time
     writer = PillowWriter(fps=fps)
@@ -172,7 +179,7 @@ def fig3_gif(log: dict, scenario, params, path: Path, frames: int = 50, dpi: int
     return path
 
 
-def fig4_world_tracking(log: dict, scenario, params, path: Path) -> Path:
+def fig4_world_tracking(log: dict, scenario, params, path: Path, label: str = "") -> Path:
     slope, y0 = scenario.slope, params.vlip_height
     t = log["t"]
     X, Z = _world(log["x"], np.full_like(t, y0), slope)
@@ -209,11 +216,13 @@ def fig4_world_tracking(log: dict, scenario, params, path: Path) -> Path:
         ax.legend(fontsize=8)
     for ax in axs[1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle(f"Fig. 4: tracking of body position and velocity ({scenario.slope_deg:g} deg slope)")
+    fig.suptitle(
+        _named(f"Fig. 4: tracking of body position and velocity ({scenario.slope_deg:g} deg slope)", label)
+    )
     return save(fig, path)
 
 
-def fig5_cop_tracking(log: dict, scenario, params, path: Path) -> Path:
+def fig5_cop_tracking(log: dict, scenario, params, path: Path, label: str = "") -> Path:
     t = log["t"]
     xi, xi_ref = log["x"] - log["x_cop"], log["x_ref"] - log["x_cop"]
     fig = figure(9.0, 5.5)
@@ -236,11 +245,13 @@ def fig5_cop_tracking(log: dict, scenario, params, path: Path) -> Path:
     for ax in axs:
         step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
-    fig.suptitle("Fig. 5: position tracking in the COP frame")
+    fig.suptitle(_named("Fig. 5: position tracking in the COP frame", label))
     return save(fig, path)
 
 
-def fig6_forces(log: dict, scenario, params, path: Path) -> Path:
+def fig6_forces(log: dict, scenario, params, path: Path, label: str = "") -> Path:
+    """Ground reaction and thrust in the slope frame: with a ``label`` (an HROM run) the log's
+    columns, which under hrom-mpc are the feet's and the fans' totals, not the eq. 10 forces."""
     t = log["t"]
     fig = figure(9.0, 6.0)
     axs = fig.subplots(2, 1, sharex=True)
@@ -260,16 +271,17 @@ def fig6_forces(log: dict, scenario, params, path: Path) -> Path:
     ax.axhline(cap, color="tab:red", ls=":", lw=1, label=f"4 thrusters x {params.thruster_max_thrust:g} N")
     ax.set_ylabel("thruster force (N)")
     ax.set_xlabel("time (s)")
-    ax.set_title(f"thruster forces from eq. 10 ({scenario.slope_deg:g} deg slope)")
+    source = "(the log's F_x, F_y)" if label else "from eq. 10"
+    ax.set_title(f"thruster forces {source} ({scenario.slope_deg:g} deg slope)")
     for ax in axs:
         step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-    fig.suptitle("Fig. 6: ground reaction and thruster forces")
+    fig.suptitle(_named("Fig. 6: ground reaction and thruster forces", label))
     return save(fig, path)
 
 
-def fig7_friction_cone(log: dict, scenario, params, path: Path) -> Path:
+def fig7_friction_cone(log: dict, scenario, params, path: Path, label: str = "") -> Path:
     t, lx, ly = log["t"], log["lambda_x"], log["lambda_y"]
     mu = scenario.mu
     fig = figure(10.0, 4.5)
@@ -305,11 +317,11 @@ def fig7_friction_cone(log: dict, scenario, params, path: Path) -> Path:
     step_marks(ax, scenario.t_step, scenario.duration)
     for ax in axs:
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Fig. 7: friction cone constraint satisfaction (mu = {mu:g})")
+    fig.suptitle(_named(f"Fig. 7: friction cone constraint satisfaction (mu = {mu:g})", label))
     return save(fig, path)
 
 
-def fig8_solver(log: dict, scenario, params, path: Path) -> Path:
+def fig8_solver(log: dict, scenario, params, path: Path, label: str = "") -> Path:
     t, us, it = log["t"], log["solve_us"], log["iterations"]
     fig = figure(10.0, 6.0)
     gs = fig.add_gridspec(2, 2, width_ratios=(2.2, 1))
@@ -345,7 +357,7 @@ def fig8_solver(log: dict, scenario, params, path: Path) -> Path:
         a.grid(alpha=0.3)
     for a in (ax, ax2):
         step_marks(a, scenario.t_step, scenario.duration)
-    fig.suptitle("Fig. 8: solve times and iterations")
+    fig.suptitle(_named("Fig. 8: solve times and iterations", label))
     return save(fig, path)
 
 
@@ -361,15 +373,20 @@ _WRITERS = {
 
 
 def write_figures(
-    log: dict, scenario, out_dir: str | Path, progress: Callable[[int, int], None] | None = None
+    log: dict,
+    scenario,
+    out_dir: str | Path,
+    progress: Callable[[int, int], None] | None = None,
+    label: str = "",
 ) -> list[Path]:
     """Write ``FIGURES`` of a run's ``log`` (the columns of ``wair.sim.schema.LOG_COLUMNS``, of
-    either plant) and its ``scenario`` into ``out_dir``; their paths."""
+    either plant) and its ``scenario`` into ``out_dir``; their paths. ``label`` (e.g. "HROM,
+    hrom-mpc") names the run in every title."""
     out_dir = Path(out_dir)
     params = scenario.husky_params()
     paths = []
     for i, name in enumerate(FIGURES):
-        paths.append(_WRITERS[name](log, scenario, params, out_dir / name))
+        paths.append(_WRITERS[name](log, scenario, params, out_dir / name, label=label))
         if progress is not None:
             progress(i + 1, len(FIGURES))
     return paths

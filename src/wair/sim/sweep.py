@@ -1,4 +1,5 @@
-"""The climb across slopes (and friction coefficients) on either plant: one parallel runner.
+"""The climb across slopes (and friction coefficients, fan models, controllers) on either plant:
+one parallel runner.
 
 Each scenario runs in its own process of one pool (``concurrent.futures`` with the "spawn"
 start method, so no solver state is shared), or in this process with ``jobs=1``; its summary
@@ -9,7 +10,9 @@ compete for the cores: compare them across rows, not with a run on an idle machi
 
 The VLIP's ground reaction forces, tracking and solve times do not depend on the slope (eq. 12:
 the thrusters cancel gravity along and normal to the slope), so across slopes only the thrust
-changes for ``plant="vlip"``; the HROM plant (``wair.sim.hrom``) is where the slope shows.
+changes for ``plant="vlip"``; the HROM plant (``wair.sim.hrom``) is where the slope shows. On
+the HROM each run has its controller (``HromSettings.controller``: the VLIP stack or the HROM
+MPC), one for every run or one per run, so that one pool runs both controllers side by side.
 """
 
 from __future__ import annotations
@@ -84,16 +87,40 @@ def static_minimum(scenario: Scenario) -> dict:
     }
 
 
+def grid(
+    base: Scenario,
+    plant: str,
+    slopes: Sequence[float],
+    mus: Sequence[float],
+    deflections: Sequence[float] | None = None,
+    controllers: Sequence[str] = ("vlip",),
+) -> tuple[list[Scenario], list[HromSettings] | None]:
+    """The runs of a sweep, for ``run_sweep``: ``base`` at every slope (deg), mu, fan model (the
+    fans' deflection half-angle, deg; None: the base's fans) and controller, outermost first in
+    the order controller, fan model, mu, slope; with their ``HromSettings`` on the HROM (None on
+    the VLIP plant). ValueError (naming the field) for a value the scenario refuses."""
+    for d in deflections or []:
+        if not (isinstance(d, int | float) and 0 <= d <= 180):  # NaN fails too
+            raise ValueError(f"deflection: expected fan deflections in [0, 180] degrees, got {d!r}")
+    runs = [(c, d, mu, s) for c in controllers for d in deflections or [None] for mu in mus for s in slopes]
+    scenarios = []
+    for _, d, mu, s in runs:
+        params = base.params if d is None else base.params | {"thruster_deflection": math.radians(d)}
+        scenarios.append(base.replace(slope_deg=s, mu=mu, params=params))
+    return scenarios, [HromSettings(controller=c) for c, *_ in runs] if plant == "hrom" else None
+
+
 def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None) -> dict:
-    """The summary of ``scenario`` on ``plant`` ("vlip" or "hrom", with the HROM's ``settings``);
-    on the HROM with its ``static_minimum`` in ``summary["hrom"]["static_minimum"]``."""
+    """The summary of ``scenario`` on ``plant`` ("vlip" or "hrom", with the HROM's ``settings``,
+    its controller among them); on the HROM with its ``static_minimum`` in
+    ``summary["hrom"]["static_minimum"]``."""
     if plant == "hrom":
         from .hrom import run_hrom
 
         summary = run_hrom(scenario, settings, compare_vlip=False).summary
         summary["hrom"]["static_minimum"] = static_minimum(scenario)
         return summary
-    return PLANTS[plant](scenario).summary
+    return PLANTS[plant].run(scenario, None, "vlip" if settings is None else settings.controller).summary
 
 
 def _worker(plant: str, fields: dict, settings: dict | None) -> dict:
@@ -111,16 +138,33 @@ def _watch_parent(parent: int) -> None:
     threading.Thread(target=watch, name="wair-parent-watch", daemon=True).start()
 
 
+def _settings(plant: str, settings, n: int) -> list[HromSettings | None]:
+    """One ``HromSettings`` (or None: the plant's default) per run; ValueError if ``settings`` is
+    neither None, one ``HromSettings`` nor ``n`` of them, or names a controller ``plant`` lacks."""
+    one = settings is None or isinstance(settings, HromSettings)
+    out = [settings] * n if one else list(settings)
+    if len(out) != n or not all(s is None or isinstance(s, HromSettings) for s in out):
+        raise ValueError(f"settings: expected None, an HromSettings or {n} of them (one per scenario)")
+    for s in out:
+        if s is not None and s.controller not in PLANTS[plant].controllers:
+            allowed = PLANTS[plant].controllers
+            raise ValueError(
+                f"settings: the {plant} plant takes the controllers {allowed}, got {s.controller!r}"
+            )
+    return [HromSettings() if plant == "hrom" and s is None else s for s in out]
+
+
 def run_sweep(
     scenarios: Sequence[Scenario],
     plant: str = "vlip",
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
-    settings: HromSettings | None = None,
+    settings: HromSettings | Sequence[HromSettings] | None = None,
 ) -> list[dict]:
     """Summaries of ``scenarios`` on ``plant`` (in their order), in up to ``jobs`` processes
     (default: one per core; ``jobs=1`` runs them here, one after the other). ``progress(done,
-    total)`` after each run; ``settings``: the HROM controller's (default ``HromSettings()``)."""
+    total)`` after each run; ``settings``: the HROM controller's (default ``HromSettings()``),
+    for every run or one per scenario (``HromSettings.controller``: which controller runs it)."""
     if plant not in PLANTS:
         raise ValueError(f"plant: expected one of {tuple(PLANTS)}, got {plant!r}")
     scenarios = list(scenarios)
@@ -129,23 +173,22 @@ def run_sweep(
             raise ValueError(f"scenarios: expected wair.Scenario items, got {type(s).__name__}")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ValueError(f"jobs: expected an integer >= 1 or None, got {jobs!r}")
-    if plant == "hrom" and settings is None:
-        settings = HromSettings()
+    per_run = _settings(plant, settings, len(scenarios))
     workers = min(jobs or os.cpu_count() or 1, len(scenarios))
     if workers <= 1:
         out = []
-        for i, s in enumerate(scenarios):
-            out.append(run_one(plant, s, settings))
+        for i, (s, run_settings) in enumerate(zip(scenarios, per_run, strict=True)):
+            out.append(run_one(plant, s, run_settings))
             if progress is not None:
                 progress(i + 1, len(scenarios))
         return out
     results: list[dict | None] = [None] * len(scenarios)
-    plain = None if settings is None else asdict(settings)
+    plain = [None if s is None else asdict(s) for s in per_run]
     pool = ProcessPoolExecutor(
         workers, get_context("spawn"), initializer=_watch_parent, initargs=(os.getpid(),)
     )
     try:
-        futures = {pool.submit(_worker, plant, asdict(s), plain): i for i, s in enumerate(scenarios)}
+        futures = {pool.submit(_worker, plant, asdict(s), plain[i]): i for i, s in enumerate(scenarios)}
         for done, fut in enumerate(as_completed(futures), 1):
             results[futures[fut]] = fut.result()
             if progress is not None:
