@@ -130,7 +130,7 @@ def test_sigterm_inside_the_commit_leaves_complete_results_and_nothing_beside(tm
 
 def test_a_second_run_into_the_same_folder_is_refused(tmp_path, reference):
     out = tmp_path / "sim"
-    first = _start(out, SLOPES[0], pause=0.5)  # holds the folder 1 s after step 1
+    first = _start(out, SLOPES[0], pause=1.5)  # holds the folder ~8 s: a loaded machine starts slowly
     _wait_for(first, "wair: commit step 1")
     second = _start(out, SLOPES[1])
     assert second.wait(30) == 2
