@@ -26,13 +26,26 @@ $(VENV)/dev: $(VENV)/runtime
 	$(PIP) install --quiet -e '.[bench]'
 	touch $@
 
-sim: $(VENV)/runtime
+# Offscreen rendering of the MuJoCo plant: EGL with Mesa's software rasteriser, from Debian's
+# packages when they are missing and this is root; without them runs still work and say so.
+EGL_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri
+$(VENV)/render: $(VENV)/created
+	@if ! ldconfig -p 2>/dev/null | grep -q libEGL_mesa; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get install -y -qq --no-install-recommends $(EGL_PACKAGES) >/dev/null 2>&1 || \
+	    { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq --no-install-recommends $(EGL_PACKAGES) >/dev/null 2>&1; } || \
+	    echo "wair: could not install $(EGL_PACKAGES): MuJoCo runs will draw their animation from the log"; \
+	  else echo "wair: no EGL here and no root to install $(EGL_PACKAGES): MuJoCo runs will draw from the log"; fi; \
+	fi
+	touch $@
+
+sim: $(VENV)/runtime $(VENV)/render
 	$(VENV)/bin/wair simulate --out out/sim
 
-test: $(VENV)/dev
+test: $(VENV)/dev $(VENV)/render
 	$(VENV)/bin/pytest -q
 
-bench: $(VENV)/dev
+bench: $(VENV)/dev $(VENV)/render
 	$(PY) benchmarks/bench_codegen.py
 	$(PY) benchmarks/bench_dynamics.py
 	$(PY) benchmarks/bench_mpc.py

@@ -63,7 +63,7 @@ def test_jobs_is_the_number_of_workers(monkeypatch) -> None:
 
 def test_bad_arguments() -> None:
     with pytest.raises(ValueError, match="plant"):
-        sweep.run_sweep([Scenario()], "mujoco")
+        sweep.run_sweep([Scenario()], "no-such-plant")
     with pytest.raises(ValueError, match="jobs"):
         sweep.run_sweep([Scenario()], jobs=0)
     with pytest.raises(ValueError, match="scenarios"):

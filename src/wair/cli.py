@@ -1,7 +1,7 @@
 """Command line: ``wair simulate`` (one climb, its log, summary and figures) and ``wair sweep``.
 
 ``wair simulate [--slope DEG] [--mu MU] [--horizon N] [--dt S] [--duration S] [--discretisation
-euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom] [--controller vlip|hrom-mpc] [--push-force
+euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom|mujoco] [--controller vlip|hrom-mpc] [--push-force
 FX,FY,FZ --push-time S --push-duration S] [--no-figures] [--out DIR]`` writes into DIR (``out/sim``):
 
 - ``log.csv``: one row per MPC step, the columns of ``wair.sim.schema.LOG_COLUMNS``: t (s); the
@@ -32,12 +32,11 @@ complete, and files in DIR that wair did not write stay. Results reach disk what
 stdout (closed pipe, full disk). Exit status: 0 success, 1 a failed run, 2 bad input, 128 + N on
 signal N (130 Ctrl-C, 143 SIGTERM). A progress bar (tqdm) is drawn on stderr when it is a terminal.
 
-``--plant hrom`` runs the scenario on the HROM (``wair.sim.hrom.run_hrom``, its files
-``wair.report.outputs``) under ``--controller vlip`` (the VLIP MPC over the HROM controller,
-default) or ``hrom-mpc`` (the MPC on the full HROM), pushed by ``--push-force`` (N, slope frame:
-x along, y lateral, z normal; ``--push-force=-5,0,0`` for a negative first); the VLIP plant takes
-neither (exit 2). A sweep runs through ``wair.sim.sweep.run_sweep``. This module only parses,
-reports progress and maps outcomes to exit statuses.
+``--plant hrom`` runs the scenario on the HROM (``wair.sim.hrom.run_hrom``), ``--plant mujoco``
+on the MuJoCo engine (``wair.sim.mujoco_loop.run_mujoco``), under ``--controller vlip`` (the VLIP
+MPC over the HROM controller, default) or ``hrom-mpc`` (the MPC on the full HROM), pushed by
+``--push-force`` (N, slope frame; ``--push-force=-5,0,0`` for a negative first); the VLIP plant
+takes neither (exit 2). Files: ``wair.report.outputs``; sweeps: ``wair.sim.sweep.run_sweep``.
 """
 
 from __future__ import annotations
@@ -62,7 +61,7 @@ EXIT_FAILED = 1
 #: The controllers of ``wair.control.hrom.CONTROLLERS``, and the plants of
 #: ``wair.sim.plants.PLANTS`` with theirs (kept here so that ``--help`` imports no simulator).
 CONTROLLER_NAMES = ("vlip", "hrom-mpc")
-PLANT_CONTROLLERS = {"vlip": ("vlip",), "hrom": CONTROLLER_NAMES}
+PLANT_CONTROLLERS = {"vlip": ("vlip",), "hrom": CONTROLLER_NAMES, "mujoco": CONTROLLER_NAMES}
 PLANT_NAMES = tuple(PLANT_CONTROLLERS)
 
 
@@ -154,7 +153,7 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults):
         "--qp-form", "--backend", dest="qp_form", choices=("dense", "sparse"), default=defaults.qp_form,
         help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
     )  # fmt: skip
-    p.add_argument("--plant", choices=PLANT_NAMES, default="vlip", help="plant model (hrom: wair.sim.hrom)")
+    p.add_argument("--plant", choices=PLANT_NAMES, default="vlip", help="plant (hrom: wair.sim.hrom, mujoco)")
     controller = p.add_mutually_exclusive_group()
     controller.add_argument(
         "--controller", choices=CONTROLLER_NAMES, default=None,
@@ -243,11 +242,11 @@ def _controllers(args) -> tuple[str, ...]:
     allowed = PLANT_CONTROLLERS[args.plant]
     if args.controller not in (None, *allowed):
         raise UsageError(f"--controller: expected {' or '.join(allowed)} with --plant {args.plant} "
-                         f"(hrom-mpc runs on --plant hrom), got {args.controller}")  # fmt: skip
+                         f"(hrom-mpc runs on --plant hrom or mujoco), got {args.controller}")  # fmt: skip
     given = {"--push-force": any(args.push_force), "--deflection": getattr(args, "deflection", None),
              "--compare-controllers": getattr(args, "compare_controllers", False)}  # fmt: skip
     for option in (o for o, value in given.items() if value and args.plant == "vlip"):
-        raise UsageError(f"{option}: expected --plant hrom (the VLIP plant: one controller, no body to push)")
+        raise UsageError(f"{option}: expected --plant hrom or mujoco (the VLIP plant has no body)")
     return allowed if getattr(args, "compare_controllers", False) else (args.controller or allowed[0],)
 
 

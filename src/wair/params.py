@@ -75,6 +75,14 @@ class HuskyParams:
     leg_length_min: float = _default("leg_length_min")  # m
     leg_length_max: float = _default("leg_length_max")  # m
     hip_angle_max: float = _default("hip_angle_max")  # rad, |phi_i|, |gamma_i|
+    # The MuJoCo plant only (``wair.sim.mujoco_plant``), checked by ``_check_plant``.
+    leg_mass: float = _default("leg_mass")  # kg per leg
+    fan_time_constant: float = _default("fan_time_constant")  # s, each fan's spin-up lag; 0: none
+    hip_torque_max: float = _default("hip_torque_max")  # N m, |torque| of each hip joint
+    leg_force_max: float = _default("leg_force_max")  # N, |force| of each leg's length actuator
+    foot_radius: float = _default("foot_radius")  # m, spherical feet
+    contact_time_constant: float = _default("contact_time_constant")  # s, the feet's contact
+    contact_impedance: float = _default("contact_impedance")  # in (0, 1), near 1 stiff
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -104,6 +112,7 @@ class HuskyParams:
         self._check_inertia()
         self._check_legs()
         self._check_fans()
+        self._check_plant()
 
     def _check_inertia(self) -> None:
         """A rigid body's inertia: symmetric, positive definite, and its principal moments obey the
@@ -166,6 +175,33 @@ class HuskyParams:
             axes[i] = scaled / np.sqrt(scaled @ scaled)
         axes.flags.writeable = False
         object.__setattr__(self, "thruster_axes", axes)
+
+    def _check_plant(self) -> None:
+        """The MuJoCo plant's values: leg_mass positive and the four legs lighter than the robot;
+        hip_torque_max, leg_force_max, foot_radius and contact_time_constant positive, the foot
+        smaller than the shortest leg; fan_time_constant >= 0; contact_impedance in (0, 1)."""
+        if not 0.0 < 4.0 * self.leg_mass < self.mass:
+            raise ValueError(
+                f"HuskyParams.leg_mass: expected a positive mass, four legs lighter than mass = "
+                f"{self.mass:g} kg, got {self.leg_mass}"
+            )
+        for name in ("hip_torque_max", "leg_force_max", "foot_radius", "contact_time_constant"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"HuskyParams.{name}: expected a positive value, got {getattr(self, name)}")
+        if self.foot_radius >= self.leg_length_min:
+            raise ValueError(
+                f"HuskyParams.foot_radius: expected a foot smaller than leg_length_min = "
+                f"{self.leg_length_min:g} m, got {self.foot_radius}"
+            )
+        if self.fan_time_constant < 0:
+            raise ValueError(
+                "HuskyParams.fan_time_constant: expected a time >= 0 s (0: no lag), got "
+                f"{self.fan_time_constant}"
+            )
+        if not 0.0 < self.contact_impedance < 1.0:
+            raise ValueError(
+                f"HuskyParams.contact_impedance: expected a value in (0, 1), got {self.contact_impedance}"
+            )
 
     def vector(self) -> np.ndarray:
         """The parameter vector ``p`` of the generated functions (layout in ``generated/*.h``)."""

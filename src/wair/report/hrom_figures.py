@@ -119,6 +119,28 @@ def plot_feet(log: dict, mu: float, path: Path, title: str = "") -> Path:
     return save(fig, path)
 
 
+def plot_contact(log: dict, path: Path, title: str = "") -> Path:
+    """A MuJoCo run's feet: the engine's measured normal force (``mj_f_<leg>_z``) beside the
+    commanded one (``f_<leg>_z``), N, slope frame, and each stance foot's slip since touch-down (mm)."""
+    t = log["t"]
+    fig, ax = stacked(2)
+    for leg in LEGS:
+        c = LEG_COLORS[leg]
+        on = log[f"contact_{leg}"] > 0
+        ax[0].plot(
+            t, np.where(on, log[f"f_{leg}_z"], np.nan), color=c, ls="--", lw=1, label=f"{leg} commanded"
+        )
+        ax[0].plot(t, log[f"mj_f_{leg}_z"], color=c, lw=0.8, label=f"{leg} measured")
+        ax[1].plot(t, 1e3 * log[f"slip_{leg}"], color=c, label=leg)
+    ax[0].set_ylabel("normal foot force (N)")
+    ax[0].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    ax[1].set_ylabel("slip since touch-down (mm)")
+    ax[1].set_xlabel("t (s)")
+    ax[1].legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7)
+    ax[0].set_title((title + ": " if title else "") + "contact forces, measured by the engine, and slip")
+    return save(fig, path)
+
+
 def plot_legs(log: dict, params: HuskyParams, path: Path, title: str = "") -> Path:
     """Leg lengths and hip angles against their limits."""
     t = log["t"]

@@ -15,12 +15,17 @@ chart of the steepest slope climbed (``wair.report.climb_chart``).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from ..sim.schema import LOG_COLUMNS
 from . import climb_chart, hrom_figures, vlip_figures
 from .files import write_json, write_log, write_table
+from .render import render_run
+
+#: The plants' names in titles.
+TITLES = {"hrom": "HROM", "mujoco": "MuJoCo"}
 
 Progress = Callable[[int, int], None] | None
 
@@ -77,10 +82,11 @@ def write_hrom_run(run, out_dir: str | Path, figures: bool = True, progress: Pro
 def _hrom_figures(run, out: Path, progress: Progress) -> list[Path]:
     s, log, controller = run.scenario, run.log, run.settings.controller
     params = s.husky_params()
-    title = f"HROM, {controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
+    plant = TITLES.get(run.summary["plant"], run.summary["plant"])
+    title = f"{plant}, {controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
     vlip_log = run.vlip.log if run.vlip is not None else None
     jobs = [
-        lambda: vlip_figures.write_figures(log, s, out, label=f"HROM, {controller}"),
+        lambda: vlip_figures.write_figures(log, s, out, label=f"{plant}, {controller}"),
         lambda: hrom_figures.plot_com(
             log, vlip_log, out / "hrom_com.png", title + ": COM, VLIP prediction vs HROM", params.vlip_height
         ),
@@ -192,7 +198,29 @@ def feasibility_row(summary: dict) -> dict:
 
 
 #: plant name (``summary["plant"]``) -> what its run writes: ``writer(run, out_dir, figures, progress)``.
-WRITERS = {"vlip": write_run, "hrom": write_hrom_run}
+def write_mujoco_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
+    """A MuJoCo run (``wair.sim.mujoco_loop.run_mujoco``): the HROM run's files (its log with the
+    engine's columns) and, with ``figures``, ``mujoco_contact.png`` and MuJoCo's own offscreen
+    render (``wair.report.render``), or where this machine cannot draw offscreen one line on
+    stderr saying why: ``hrom_animation.gif``, drawn from the log, shows the run then."""
+    out = Path(out_dir)
+    paths = write_hrom_run(run, out, figures, progress)
+    if figures:
+        s = run.scenario
+        title = f"MuJoCo, {run.settings.controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
+        paths.append(hrom_figures.plot_contact(run.log, out / "mujoco_contact.png", title))
+        rendered, why = render_run(out)
+        if rendered is None:
+            print(
+                f"wair: no offscreen render of the engine here ({why}); hrom_animation.gif shows the run",
+                file=sys.stderr,
+            )
+        else:
+            paths.append(rendered)
+    return paths
+
+
+WRITERS = {"vlip": write_run, "hrom": write_hrom_run, "mujoco": write_mujoco_run}
 
 
 def write_sweep(
@@ -208,7 +236,7 @@ def write_sweep(
         write_json(out / f"{prefix}sweep.json", list(summaries)),
         vlip_figures.sweep_figure(rows, out / f"{prefix}sweep.png", title=title),
     ]
-    if summaries and all(s["plant"] == "hrom" for s in summaries):
+    if summaries and all(s["plant"] != "vlip" for s in summaries):
         feasibility = [feasibility_row(s) for s in summaries]
         f_max = summaries[0]["hrom"]["thrust"]["limit_per_thruster_N"]
         name = f"{prefix}hrom_feasibility"
@@ -225,7 +253,7 @@ def sweep_groups(summaries: Sequence[dict]) -> dict[str, list[dict]]:
     "hrom-mpc_fans20deg_"; the VLIP plant's, which has no fan model, "vlip_") -> summaries."""
     groups: dict[str, list[dict]] = {}
     for s in summaries:
-        fans = f"fans{climb_chart.fan_deflection_deg(s):g}deg_" if s["plant"] == "hrom" else ""
+        fans = f"fans{climb_chart.fan_deflection_deg(s):g}deg_" if s["plant"] != "vlip" else ""
         groups.setdefault(f"{s['controller']}_{fans}", []).append(s)
     return groups
 
@@ -238,7 +266,7 @@ def write_sweeps(summaries: Sequence[dict], out_dir: str | Path, chart: bool = F
     many runs succeeded."""
     groups, text, first = sweep_groups(summaries), [], summaries[0]
     controllers = " and ".join(dict.fromkeys(s["controller"] for s in summaries))
-    which = f" ({controllers})" if first["plant"] == "hrom" else ""
+    which = f" ({controllers})" if first["plant"] != "vlip" else ""
     title = f"{first['plant'].upper()}{which} climb across slopes, {first['inputs']['duration']:g} s each"
     for prefix, group in groups.items():
         name = "" if len(groups) == 1 else prefix

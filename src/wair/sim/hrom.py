@@ -49,14 +49,13 @@ raised (``wair.sim.summary``).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..control.hrom import HromSettings
-from .hrom_loop import HromLoop
+from .hrom_loop import HromLoop, drive
 from .hrom_mpc import MpcLoop
 from .scenario import Scenario
 from .schema import LoopResult
@@ -83,20 +82,7 @@ def closed_loop(
         raise ValueError(f"scenario: expected a wair.Scenario, got {type(scenario).__name__}")
     settings = HromSettings() if settings is None else settings
     loop = (MpcLoop if settings.controller == "hrom-mpc" else HromLoop)(scenario, settings)
-    t_wall = time.perf_counter()
-    n = scenario.steps
-    every = max(1, n // 100)
-    stop, rows = None, n
-    for k in range(n):
-        stop = loop.step(k)
-        if stop is not None:
-            rows = k + 1
-            break
-        if progress is not None and (k % every == 0 or k == n - 1):
-            progress(k + 1, n)
-    if stop is not None and progress is not None:
-        progress(n, n)
-    return loop.result(rows, stop, time.perf_counter() - t_wall)
+    return drive(loop, progress)
 
 
 @dataclass

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -237,3 +238,20 @@ class HromLoop:
         flags = {name: self.flags[:rows, j] for j, name in enumerate(_FLAGGED)}
         timings = dict(self.time) | {"other": wall - sum(self.time.values())}
         return LoopResult(log, flags, stop, self.gait.steps, wall, timings)
+
+
+def drive(loop: HromLoop, progress: Callable[[int, int], None] | None = None) -> LoopResult:
+    """Run ``loop`` (any subclass of ``HromLoop``) over its scenario's MPC steps until the end or
+    a stop; ``progress(done, total)`` about a hundred times, in MPC steps. The loop's result."""
+    t_wall, n = time.perf_counter(), loop.scenario.steps
+    every, stop, rows = max(1, n // 100), None, n
+    for k in range(n):
+        stop = loop.step(k)
+        if stop is not None:
+            rows = k + 1
+            break
+        if progress is not None and (k % every == 0 or k == n - 1):
+            progress(k + 1, n)
+    if stop is not None and progress is not None:
+        progress(n, n)
+    return loop.result(rows, stop, time.perf_counter() - t_wall)

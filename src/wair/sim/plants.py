@@ -36,5 +36,15 @@ def _hrom(scenario: Scenario, progress: Callable[[int, int], None] | None = None
     return run_hrom(scenario, HromSettings(controller=controller), progress=progress)
 
 
+def _mujoco(scenario: Scenario, progress: Callable[[int, int], None] | None = None, controller: str = "vlip"):
+    from .mujoco_loop import run_mujoco  # MuJoCo is loaded only when a run asks for it
+
+    return run_mujoco(scenario, HromSettings(controller=controller), progress=progress)
+
+
 #: name -> Plant(run, controllers) of every plant.
-PLANTS: dict[str, Plant] = {"vlip": Plant(_vlip, ("vlip",)), "hrom": Plant(_hrom, CONTROLLERS)}
+PLANTS: dict[str, Plant] = {
+    "vlip": Plant(_vlip, ("vlip",)),
+    "hrom": Plant(_hrom, CONTROLLERS),
+    "mujoco": Plant(_mujoco, CONTROLLERS),
+}

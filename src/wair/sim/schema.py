@@ -67,6 +67,11 @@ COLUMN_DOC = {
     "model_pred_x": "the controller's model's prediction of x at the next row from this row's state and"
     " input, m: the VLIP's (eq. 12) under --controller vlip, the linearised HROM's under hrom-mpc",
     "model_pred_error": "the HROM's x at the next row minus that prediction, m",
+    # The MuJoCo plant's columns (wair.sim.mujoco_loop.MUJOCO_COLUMNS).
+    "mj_f_<leg>_": "the engine's measured contact force on the foot, N, slope frame, mean over the step",
+    "slip_<leg>": "slip of a stance foot since touch-down, m (NaN in swing or before touch-down)",
+    "mj_torque_use": "largest |requested joint torque| / its limit of the stance legs over the step",
+    "mj_thrust_sum": "sum of the fans' realised (lagged) thrust magnitudes at the end of the step, N",
 }
 
 

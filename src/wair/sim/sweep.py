@@ -107,17 +107,22 @@ def grid(
     for _, d, mu, s in runs:
         params = base.params if d is None else base.params | {"thruster_deflection": math.radians(d)}
         scenarios.append(base.replace(slope_deg=s, mu=mu, params=params))
-    return scenarios, [HromSettings(controller=c) for c, *_ in runs] if plant == "hrom" else None
+    return scenarios, [HromSettings(controller=c) for c, *_ in runs] if plant != "vlip" else None
 
 
 def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None) -> dict:
-    """The summary of ``scenario`` on ``plant`` ("vlip" or "hrom", with the HROM's ``settings``,
-    its controller among them); on the HROM with its ``static_minimum`` in
-    ``summary["hrom"]["static_minimum"]``."""
-    if plant == "hrom":
-        from .hrom import run_hrom
+    """The summary of ``scenario`` on ``plant`` ("vlip", or "hrom" and "mujoco" with the run's
+    ``settings``, its controller among them); on a plant with a body with its ``static_minimum``
+    in ``summary["hrom"]["static_minimum"]``."""
+    if plant in ("hrom", "mujoco"):
+        if plant == "hrom":
+            from .hrom import run_hrom
 
-        summary = run_hrom(scenario, settings, compare_vlip=False).summary
+            summary = run_hrom(scenario, settings, compare_vlip=False).summary
+        else:
+            from .mujoco_loop import run_mujoco
+
+            summary = run_mujoco(scenario, settings).summary
         summary["hrom"]["static_minimum"] = static_minimum(scenario)
         return summary
     return PLANTS[plant].run(scenario, None, "vlip" if settings is None else settings.controller).summary
@@ -151,7 +156,7 @@ def _settings(plant: str, settings, n: int) -> list[HromSettings | None]:
             raise ValueError(
                 f"settings: the {plant} plant takes the controllers {allowed}, got {s.controller!r}"
             )
-    return [HromSettings() if plant == "hrom" and s is None else s for s in out]
+    return [HromSettings() if plant != "vlip" and s is None else s for s in out]
 
 
 def run_sweep(
