@@ -52,6 +52,7 @@ bench: $(VENV)/dev $(VENV)/render
 	$(PY) benchmarks/bench_hrom.py
 	$(PY) benchmarks/bench_linearise.py
 	$(PY) benchmarks/bench_hrom_mpc.py
+	$(PY) benchmarks/bench_mujoco.py
 
 # Regenerate generated/ from models/ (deterministic), then rebuild the extension.
 codegen: $(VENV)/dev

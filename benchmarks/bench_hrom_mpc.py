@@ -6,8 +6,9 @@
    ``--controller vlip`` run). Targets: the HROM MPC's step median <= 150 us, p99 <= 400 us.
 2. Dense (condensed) against sparse: the HROM MPC's step in both forms on the same climb.
 3. The QP alone, on the 1000 recorded QPs of the climb, solved in sequence (warm where the solver
-   can): ProxSuite (as built here: warm-started, its own C++ solve time too), DAQP (dual active
-   set, cold), Clarabel (interior point, cold); medians and p99 and the ratio to ProxSuite.
+   can): ProxSuite (its settings as ``wair.control.qp`` sets them, warm-started, without the
+   certificate and the retries; its own C++ setup + solve time too), DAQP (dual active set,
+   cold), Clarabel (interior point, cold); medians and p99 and the ratio to ProxSuite.
 4. The closed loop: the 10 s climb with each controller, wall time and the factor to real time
    (target >= 20x), split into MPC, controller, plant and the rest.
 
@@ -63,6 +64,8 @@ def _proxsuite(qps: list) -> tuple[np.ndarray, np.ndarray]:
     d0, eps = qps[0], HromMpcSettings().eps_abs
     qp = proxsuite.proxqp.dense.QP(len(d0.g), 0, len(d0.C), True)
     qp.settings.eps_abs, qp.settings.eps_rel, qp.settings.compute_timings = eps, 0.0, True
+    # As wair.control.qp sets them: ProxSuite's infeasibility tests misfire on these QPs otherwise.
+    qp.settings.eps_primal_inf = qp.settings.eps_dual_inf = 1e-12
     qp.init(d0.H, d0.g, None, None, d0.C, d0.l, d0.u, d0.lb, d0.ub)
     qp.solve()
     qp.settings.initial_guess = proxsuite.proxqp.WARM_START_WITH_PREVIOUS_RESULT
