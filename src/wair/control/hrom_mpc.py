@@ -113,7 +113,7 @@ class HromMpc:
         self.blocks = blocks(s.input_blocks, self.horizon)
         limits = InputLimits(
             len(self.blocks),
-            self.mu,
+            self.mu * s.friction_use,
             p.thruster_deflection,
             p.thruster_max_thrust,
             s.foot_force_min,

@@ -7,16 +7,21 @@ Why these defaults (measured on the paper's climb, 40 deg, mu 0.5, README "The H
   position error costs as much as 10 N of foot force squared at ``r_force`` 1 /N^2 would.
 - Tracking (slope frame S for the COM: x along, y lateral, z normal; the chart angles of
   ``HromPlant`` for the attitude, zero in the slope-aligned pose): ``q_position`` 1e6 /m^2 as the
-  VLIP MPC's along the slope and on the normal height and the lateral offset (their bounds,
-  3 cm, are tighter than the 5 cm along the slope); ``q_velocity`` 3e4 /(m/s)^2 as the VLIP
-  MPC's; ``q_attitude`` 1e4 /rad^2 (1 deg costs as 1 mm); ``q_rate`` 10 /(rad/s)^2, damping.
+  VLIP MPC's along the slope and on the normal height, 1e7 on the lateral offset, and
+  ``q_attitude`` 1e4 /rad^2 (1 deg costs as 1 mm) on pitch and yaw, 1e5 on roll: the diagonal
+  gait's moments otherwise sway the body 9 mm sideways and roll it 3 deg (measured; 2.4 mm and
+  0.9 deg with these, for 0.2 N less thrust); ``q_velocity`` 3e4 /(m/s)^2 as the VLIP MPC's;
+  ``q_rate`` 10 /(rad/s)^2, damping.
 - Economy: the fans' power grows with thrust: ideal momentum theory gives P = T^1.5 /
   sqrt(2 rho A), convex in T; the MPC charges ``w_thrust`` per N of each fan's axial thrust
   (the L1 part, which the least-total statics minimise, ``wair.statics``) plus ``r_thrust`` /2 per
   N^2 of each fan's thrust vector (strict convexity, and a share of the load between fans as
   P'' > 0 asks). ``r_force`` /2 per N^2 is the small regulariser of the foot forces: feet cost
   almost nothing, so the MPC takes the ground's help wherever friction allows.
-- ``foot_force_min`` 2.5 N: the statics' lambda_min (the VLIP MPC's 5 N shared by a pair).
+- ``foot_force_min`` 2.5 N: the statics' lambda_min (the VLIP MPC's 5 N shared by a pair);
+  ``friction_use`` 0.9: the feet use at most 90 % of mu. At 100 % the MPC rests a foot on the edge
+  of its cone, where MuJoCo's foot creeps 3.2 mm a stance (6.1 at most); at 90 % 0.35 mm (0.9),
+  for 2.1 N more thrust on the paper's climb (measured, ``wair.sim.mujoco_loop``).
 - Attitude within what the legs allow: the chart pitch within ``posture_limits`` of the stride
   (every stance leg 5 deg and 1 cm inside its limits), the chart roll within ``roll_bound``.
 - ``pitch_target`` None: the posture of the least total thrust of the statics for the same fan
@@ -45,8 +50,8 @@ TERMINALS = ("lqr", "stage")
 class HromMpcSettings:
     """Weights, bounds and solver settings of ``HromMpc`` (module docstring: why these)."""
 
-    q_position: tuple[float, float, float] = (1e6, 1e6, 1e6)  # 1/m^2, COM error in S
-    q_attitude: tuple[float, float, float] = (1e4, 1e4, 1e4)  # 1/rad^2, chart roll, pitch, yaw
+    q_position: tuple[float, float, float] = (1e6, 1e7, 1e6)  # 1/m^2, COM error in S
+    q_attitude: tuple[float, float, float] = (1e5, 1e4, 1e4)  # 1/rad^2, chart roll, pitch, yaw
     q_velocity: tuple[float, float, float] = (3e4, 3e4, 3e4)  # 1/(m/s)^2, COM velocity error in S
     q_rate: tuple[float, float, float] = (10.0, 10.0, 10.0)  # 1/(rad/s)^2, chart angle rates
     r_force: float = 1e-3  # 1/N^2, each foot force component
@@ -54,6 +59,7 @@ class HromMpcSettings:
     w_thrust: float = 10.0  # 1/N, each fan's axial thrust
     foot_force_min: float = 2.5  # N, least normal force of a stance foot
     foot_force_max: float = 200.0  # N, largest normal force of a stance foot
+    friction_use: float = 0.9  # the share of mu the feet may use (< 1: a margin to slipping)
     roll_bound: float = math.radians(10.0)  # rad, |chart roll| on every step of the horizon
     pitch_target: float | None = None  # rad; None: the statics' posture (module docstring)
     pitch_target_margin: float = math.radians(2.0)  # rad
@@ -81,6 +87,8 @@ class HromMpcSettings:
                 f"foot_force_min, foot_force_max: expected 0 <= min < max <= {FORCE_MAX:g} N, "
                 f"got {lo!r}, {hi!r}"
             )
+        if not (_real(self.friction_use) and 0 < self.friction_use <= 1):
+            raise ValueError(f"friction_use: expected a share of mu in (0, 1], got {self.friction_use!r}")
         for name in ("roll_bound", "pitch_target_margin"):
             if not (_real(getattr(self, name)) and 0 <= getattr(self, name) < math.pi / 2):
                 raise ValueError(f"{name}: expected an angle in [0, pi/2) rad, got {getattr(self, name)!r}")
