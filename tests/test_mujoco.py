@@ -13,11 +13,11 @@ import pytest
 
 from wair.control.hrom import HromSettings
 from wair.dynamics.hrom import Hrom
-from wair.geometry import rotation_zyx, slope_rotation
+from wair.geometry import rotation_zyx, skew, slope_rotation
 from wair.params import HuskyParams
 from wair.sim.mujoco_loop import MUJOCO_COLUMNS, MujocoLoop, run_mujoco
 from wair.sim.mujoco_model import LEG_SPLIT, leg_parts, mjcf, torso_inertial
-from wair.sim.mujoco_plant import Fans, MujocoPlant, _skew
+from wair.sim.mujoco_plant import Fans, MujocoPlant
 from wair.sim.scenario import Scenario
 
 SLOPE = math.radians(40.0)
@@ -139,13 +139,13 @@ def test_fans_wrench_is_the_generated_fan_wrench() -> None:
     ref = plant.hrom.model.fan_wrench(x[:6], t_fan.ravel())
     arm = r_wb @ plant.com  # torso COM from p_B, world
     assert np.allclose(w[:, 0], ref[:3], atol=1e-12)
-    assert np.allclose(w[:, 1] + _skew(arm) @ w[:, 0], ref[3:], atol=1e-12)
+    assert np.allclose(w[:, 1] + skew(arm[None])[0] @ w[:, 0], ref[3:], atol=1e-12)
     forces = rng.uniform(-10.0, 10.0, (4, 3))  # free-direction fans: world forces at the thrusters
     plant.fans.command(forces, "world", 1)
     w = plant.fans.wrench(0, r_wb)
     arms = np.asarray(p.thruster_offsets) @ r_wb.T
     assert np.allclose(w[:, 0], forces.sum(axis=0), atol=1e-12)
-    assert np.allclose(w[:, 1] + _skew(arm) @ w[:, 0], np.cross(arms, forces).sum(axis=0), atol=1e-12)
+    assert np.allclose(w[:, 1] + skew(arm[None])[0] @ w[:, 0], np.cross(arms, forces).sum(axis=0), atol=1e-12)
 
 
 def _static_stance(params: HuskyParams):
@@ -161,7 +161,7 @@ def _static_stance(params: HuskyParams):
     weight_s = r_ws.T @ [0.0, 0.0, -params.mass * params.gravity]
     fan_map = np.zeros((6, 12))
     for i, arm in enumerate(np.asarray(params.thruster_offsets)):
-        fan_map[:3, 3 * i : 3 * i + 3], fan_map[3:, 3 * i : 3 * i + 3] = np.eye(3), _skew(arm)
+        fan_map[:3, 3 * i : 3 * i + 3], fan_map[3:, 3 * i : 3 * i + 3] = np.eye(3), skew(arm[None])[0]
     feet_b = feet_s - [0.0, 0.0, y0]
     need = np.concatenate([-weight_s - lam_s.sum(axis=0), -np.cross(feet_b, lam_s).sum(axis=0)])
     thrusts = np.linalg.lstsq(fan_map, need, rcond=None)[0].reshape(4, 3)

@@ -41,7 +41,7 @@ import math
 import mujoco
 import numpy as np
 
-from ..geometry import slope_rotation
+from ..geometry import skew, slope_rotation
 from ..params import LEGS, HuskyParams
 from .mujoco_model import mjcf, torso_inertial
 from .plant import HromPlant
@@ -50,10 +50,6 @@ from .plant import HromPlant
 SWING_FREQUENCY, SWING_DAMPING = 40.0, 1.0
 #: How far (m) below the gait's foot path (along the slope's normal) the PD aims a foot.
 PRESS_DEPTH = 0.005
-
-
-def _skew(a: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 class Fans:
@@ -77,7 +73,7 @@ class Fans:
             w = np.zeros((6, 12))
             for i in range(4):
                 w[:3, 3 * i : 3 * i + 3] = rot[i]
-                w[3:, 3 * i : 3 * i + 3] = _skew(arms[i]) @ rot[i]
+                w[3:, 3 * i : 3 * i + 3] = skew(arms[i : i + 1])[0] @ rot[i]
             return w
 
         self._maps = {"fan": wrench_map(rotations), "world": wrench_map(np.tile(np.eye(3), (4, 1, 1)))}
