@@ -315,7 +315,9 @@ def test_rk4_step_on_floats_and_arrays():
 def test_a_diverged_run_is_a_failure_and_ends():
     """The hostile review's case: the state diverges (x = -276 m by 6 s before) while every QP is
     "solved". Now the run fails on tracking, stops where the state has left the bounded region
-    about the reference, and a longer run ends just as soon (it never ended before)."""
+    about the reference, and a longer run ends just as soon (it never ended before), on the same
+    states to rounding: ProxSuite's vectorised products round by the alignment of its arrays,
+    which the run's length changes (1e-16 m measured)."""
     kw = {"mu": 0.05, "dt": 0.05, "discretisation": "zoh"}
     t0 = time.perf_counter()
     short, long = simulate(duration=6.0, **kw), simulate(duration=20.0, **kw)
@@ -330,7 +332,7 @@ def test_a_diverged_run_is_a_failure_and_ends():
         assert abs(log["x"][-1] - log["x_ref"][-1]) > r.scenario.divergence_bound  # the last row shows it
         assert np.all(np.abs(log["x"][:-1] - log["x_ref"][:-1]) <= r.scenario.divergence_bound)
         json.dumps(s, allow_nan=False)
-    np.testing.assert_array_equal(short.log["x"], long.log["x"])
+    np.testing.assert_allclose(short.log["x"], long.log["x"], rtol=0, atol=1e-12)
 
 
 def test_a_failing_qp_fails_the_run():
