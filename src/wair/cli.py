@@ -153,7 +153,8 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults):
         "--qp-form", "--backend", dest="qp_form", choices=("dense", "sparse"), default=defaults.qp_form,
         help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
     )  # fmt: skip
-    p.add_argument("--plant", choices=PLANT_NAMES, default="vlip", help="plant (hrom: wair.sim.hrom, mujoco)")
+    p.add_argument("--plant", choices=PLANT_NAMES, default="vlip",
+                   help="vlip (the paper's), hrom (the generated body) or mujoco (the engine)")  # fmt: skip
     controller = p.add_mutually_exclusive_group()
     controller.add_argument(
         "--controller", choices=CONTROLLER_NAMES, default=None,
