@@ -23,9 +23,9 @@ condensed QP's solve is ~6 times cheaper, measured; the first step, the one appl
 
 Constraints on every step of the horizon:
 
-- each stance foot in the four-sided friction pyramid inscribed in its cone (vertices on the
-  slope's x and y axes: exact along them, ``FOOT_FACES``), f_z in
-  [foot_force_min, foot_force_max];
+- each stance foot in the four-sided friction pyramid inscribed in its cone of
+  ``friction_use`` times mu (vertices on the slope's x and y axes: exact along them,
+  ``FOOT_FACES``), f_z in [foot_force_min, foot_force_max];
 - each fan in the polytope of ``FanCone`` inscribed in its cone about its axis (exact along the
   fan's x and y axes), ``0 <= t_z <= T_max cos(deflection)`` so that |t| <= T_max at every vertex;
   the cone is in the fan's frame, so it is the cone about the body axis at whatever attitude the
@@ -40,8 +40,8 @@ the reference along the slope at the VLIP's height, the attitude error to the po
 weighted by the discrete Riccati cost-to-go (``terminal``).
 
 Solver: ProxSuite through ``ProxQp`` (warm-started, certified, exact DAQP rescue), built once.
-"dense": the condensed QP (the states eliminated: 18 N variables, box bounds); "sparse": the
-states kept with the dynamics as equalities. A step without an admissible solution falls back
+"dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
+per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step without an admissible solution falls back
 to the last plan's next input ("plan"), else holds the last input ("hold"); counted.
 """
 
