@@ -41,8 +41,9 @@ weighted by the discrete Riccati cost-to-go (``terminal``).
 
 Solver: ProxSuite through ``ProxQp`` (warm-started, certified, exact DAQP rescue), built once.
 "dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
-per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step without an admissible solution falls back
-to the last plan's next input ("plan"), else holds the last input ("hold"); counted.
+per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step
+without an admissible solution falls back to the last plan's next input ("plan"), else holds the
+last input ("hold"); counted.
 """
 
 from __future__ import annotations
