@@ -38,9 +38,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-import numpy as np
-
-from ..params import FORCE_MAX
+from ..params import FORCE_MAX, real_number
 
 QP_FORMS = ("dense", "sparse")
 TERMINALS = ("lqr", "stage")
@@ -73,31 +71,26 @@ class HromMpcSettings:
     def __post_init__(self) -> None:
         for name in ("q_position", "q_attitude", "q_velocity", "q_rate"):
             value = getattr(self, name)
-            ok = isinstance(value, tuple | list) and len(value) == 3
-            if not (ok and all(_real(v) and 0 <= v <= 1e12 for v in value)):
+            if not (isinstance(value, tuple | list) and len(value) == 3):
                 raise ValueError(f"{name}: expected three weights in [0, 1e12], got {value!r}")
-            object.__setattr__(self, name, tuple(float(v) for v in value))
+            weights = [real_number(f"{name}[{i}]", v, lambda w: 0 <= w <= 1e12, "a weight in [0, 1e12]")
+                       for i, v in enumerate(value)]  # fmt: skip
+            object.__setattr__(self, name, tuple(weights))
         for name, lo, hi in (("r_force", 1e-9, 1e12), ("r_thrust", 1e-9, 1e12), ("w_thrust", 0.0, 1e12)):
-            value = getattr(self, name)
-            if not (_real(value) and lo <= value <= hi):
-                raise ValueError(f"{name}: expected a weight in [{lo:g}, {hi:g}], got {value!r}")
-        lo, hi = self.foot_force_min, self.foot_force_max
-        if not (_real(lo) and _real(hi) and 0 <= lo < hi <= FORCE_MAX):
-            raise ValueError(
-                f"foot_force_min, foot_force_max: expected 0 <= min < max <= {FORCE_MAX:g} N, "
-                f"got {lo!r}, {hi!r}"
-            )
-        if not (_real(self.friction_use) and 0 < self.friction_use <= 1):
-            raise ValueError(f"friction_use: expected a share of mu in (0, 1], got {self.friction_use!r}")
+            ok = lambda v, lo=lo, hi=hi: lo <= v <= hi  # noqa: E731
+            real_number(name, getattr(self, name), ok, f"a weight in [{lo:g}, {hi:g}]")
+        top = real_number("foot_force_max", self.foot_force_max, lambda v: 0 < v <= FORCE_MAX,
+                          f"a force in (0, {FORCE_MAX:g}] N")  # fmt: skip
+        real_number("foot_force_min", self.foot_force_min, lambda v: 0 <= v < top,
+                    f"a force in [0, foot_force_max = {top:g}) N")  # fmt: skip
+        real_number("friction_use", self.friction_use, lambda v: 0 < v <= 1, "a share of mu in (0, 1]")
         for name in ("roll_bound", "pitch_target_margin"):
-            if not (_real(getattr(self, name)) and 0 <= getattr(self, name) < math.pi / 2):
-                raise ValueError(f"{name}: expected an angle in [0, pi/2) rad, got {getattr(self, name)!r}")
-        if self.pitch_target is not None and not (
-            _real(self.pitch_target) and abs(self.pitch_target) < math.pi / 2
-        ):
-            raise ValueError(
-                f"pitch_target: expected None or an angle in (-pi/2, pi/2) rad, got {self.pitch_target!r}"
+            real_number(
+                name, getattr(self, name), lambda v: 0 <= v < math.pi / 2, "an angle in [0, pi/2) rad"
             )
+        if self.pitch_target is not None:
+            real_number("pitch_target", self.pitch_target, lambda v: abs(v) < math.pi / 2,
+                        "None or an angle in (-pi/2, pi/2) rad")  # fmt: skip
         b = self.input_blocks
         ok = isinstance(b, tuple | list) and len(b) >= 1
         if not (ok and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in b)):
@@ -107,8 +100,7 @@ class HromMpcSettings:
             raise ValueError(f"terminal: expected one of {TERMINALS}, got {self.terminal!r}")
         if self.qp_form not in QP_FORMS:
             raise ValueError(f"qp_form: expected one of {QP_FORMS}, got {self.qp_form!r}")
-        if not (_real(self.eps_abs) and 0 < self.eps_abs <= 1e-3):
-            raise ValueError(f"eps_abs: expected a tolerance in (0, 1e-3], got {self.eps_abs!r}")
+        real_number("eps_abs", self.eps_abs, lambda v: 0 < v <= 1e-3, "a tolerance in (0, 1e-3]")
         if not (
             isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1
         ):
@@ -117,11 +109,3 @@ class HromMpcSettings:
     def to_dict(self) -> dict:
         """JSON-ready copy (tuples as lists)."""
         return {f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v for f in fields(self)}
-
-
-def _real(value) -> bool:
-    return (
-        isinstance(value, int | float | np.integer | np.floating)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-    )
