@@ -36,27 +36,25 @@ from ..control.hrom import ControlStep, HromSettings
 from ..control.hrom_mpc import HromMpc, HromMpcResult
 from ..control.mpc import MpcResult
 from ..geometry import cone_margin, rot_y, rotation_log
-from ..statics import ClimbStatics, StaticsSettings
 from .gait import DiagonalGait
 from .hrom_loop import HromLoop
 from .scenario import Scenario
+from .summary import controller_statics
 
 
 def posture_target(scenario: Scenario, settings: HromSettings, pitch_range: tuple[float, float]):
     """(pitch target (rad), the statics' least total thrust (N) in the range, inf if none) of the
-    module docstring."""
+    module docstring: ``wair.sim.summary.controller_statics``, which the summary reads again (once
+    per robot and settings: it is cached)."""
     mpc = settings.mpc
-    statics = ClimbStatics(
-        scenario.husky_params(),
-        settings=StaticsSettings(lambda_min=mpc.foot_force_min, pitch_range=pitch_range),
-    )
-    least = statics.solve(scenario.slope, scenario.mu, "pair")
+    least, _ = controller_statics(scenario, settings.posture_pitch_max, mpc.foot_force_min)
+    total = math.inf if least is None else least.min_total_thrust_N
     if mpc.pitch_target is not None:
-        return float(mpc.pitch_target), least.min_total_thrust_N
+        return float(mpc.pitch_target), total
     lo, hi = pitch_range
-    pitch = 0.0 if least.posture_pitch is None else least.posture_pitch
+    pitch = 0.0 if least is None or least.posture_pitch is None else least.posture_pitch
     margin = min(mpc.pitch_target_margin, 0.5 * (hi - lo))
-    return min(max(pitch, lo + margin), hi - margin), least.min_total_thrust_N
+    return min(max(pitch, lo + margin), hi - margin), total
 
 
 class MpcLoop(HromLoop):
