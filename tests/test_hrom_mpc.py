@@ -455,6 +455,27 @@ def test_bad_settings_are_refused(field: str, value) -> None:
         HromMpcSettings(**{field: value})
 
 
+def test_a_state_the_model_cannot_predict_falls_back(recorded) -> None:
+    """At the chart's Euler singularity (pitch pi/2 from the slope-aligned pose) there is no model:
+    status "singular" (before, ProxSuite and DAQP spent 7.6 s on the ill-posed QP); with a speed of
+    1e200 m/s the prediction overflows: "overflow" (or "not_finite" where the generated
+    linearisation refuses the point). A finite fallback input, no exception, no NumPy warning."""
+    import warnings
+
+    mpc, rec = _fresh(recorded), recorded.records[40]
+    args = (rec["refs"], rec["stances"], rec["feet"])
+    assert mpc.solve(rec["x"], *args).success
+    for index, value in ((4, 0.5 * math.pi), (6, 1e200)):
+        bad = rec["x"].copy()
+        bad[index] = value
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            res = mpc.solve(bad, *args)
+        expected = ("singular",) if index == 4 else ("overflow", "not_finite")
+        assert res.status in expected and res.fallback == "plan"
+        assert np.isfinite(res.u).all()
+
+
 def test_a_non_finite_state_falls_back(recorded) -> None:
     """No QP before the first solve (RuntimeError from ``qp``). A NaN in the state or an inf in
     the reference: status "not_finite", no exception, no NaN in u: the last plan's next input

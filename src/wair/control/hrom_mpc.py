@@ -43,7 +43,10 @@ Solver: ProxSuite through ``ProxQp`` (warm-started, certified, exact DAQP rescue
 "dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
 per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step
 without an admissible solution falls back to the last plan's next input ("plan"), else holds the
-last input ("hold"); counted.
+last input ("hold"); counted. Besides the QP's statuses a step can be "not_finite" (NaN or inf
+in its inputs, or a linearisation the generated code refuses), "singular" (the chart's pitch
+within ``COS_PITCH_MIN`` of +-pi/2, where the Euler chart has no model) or "overflow" (a
+prediction beyond 1e100).
 """
 
 from __future__ import annotations
@@ -55,12 +58,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..dynamics.domain import COS_PITCH_MIN
 from ..geometry import slope_rotation
 from ..kernels import zoh_series
 from .fans import FanCone
 from .hrom_mpc_config import HromMpcSettings
 from .hrom_mpc_qp import N_STEP, InputLimits, PredictionQp, blocks
 from .qp import SOLVED, QpData
+
+#: Predictions beyond this (any unit) are refused as "overflow": the QP's products would overflow.
+_HUGE = 1e100
 
 
 @dataclass
@@ -207,8 +214,16 @@ class HromMpc:
         n, pred = self.horizon, self.prediction
         if not (np.isfinite(x).all() and np.isfinite(refs).all() and np.isfinite(feet).all()):
             return "not_finite", "", 0, None, None
-        models = self.models(x, stances, feet)
-        gamma, z = pred.condense(x, models)
+        if abs(math.cos(x[4])) < COS_PITCH_MIN:  # the chart's Euler singularity: no model there
+            return "singular", "", 0, None, None
+        try:
+            models = self.models(x, stances, feet)
+        except ValueError:  # the generated linearisation refused the point (a non-finite result)
+            return "not_finite", "", 0, None, None
+        with np.errstate(over="ignore", invalid="ignore"):
+            gamma, z = pred.condense(x, models)
+        if not (np.abs(z).max() < _HUGE and np.abs(gamma).max() < _HUGE):  # overflowed, or NaN
+            return "overflow", "", 0, None, None
         pred.weights[-1] = pred.terminal_weight(tuple(stances[-1]), models[-1])
         status = pred.solve(x, gamma, z, refs)
         qp = pred.qp
