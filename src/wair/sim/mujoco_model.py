@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from ..geometry import slope_rotation
-from ..params import LEGS, HuskyParams
+from ..params import LEGS, HuskyParams, real_number
 
 #: Share of a leg's mass on (the outer tube at the hip, the inner tube with the foot).
 LEG_SPLIT = (0.4, 0.6)
@@ -140,9 +140,7 @@ def mjcf(params: HuskyParams, slope: float, mu: float, timestep: float = 0.001) 
         ("timestep", timestep, lambda v: 0.0 < v <= 0.5 * params.contact_time_constant,
          "a step in (0, contact_time_constant / 2] s"),
     ):  # fmt: skip
-        real = isinstance(value, int | float | np.floating) and not isinstance(value, bool)
-        if not (real and math.isfinite(value) and ok(value)):
-            raise ValueError(f"{name}: expected {expected}, got {value!r}")
+        real_number(name, value, ok, expected)
     mass, com, inertia = torso_inertial(params, params.leg_mass)
     r_ws = slope_rotation(float(slope))
     d = params.contact_impedance
