@@ -102,7 +102,7 @@ class HromLoop:
         p_b, pdot = x[:3], x[6:9]
         if k == 0:
             x = self._start(p_b, pdot, u0, xdd)
-        r_wb, omega = self.plant.body_rotation(x), self.plant.angular_velocity(x)
+        r_wb, omega = self.plant.pose(x)
         t1 = clock()
         out = self.ctrl.step(
             x[:6], p_b, pdot, r_wb, omega, u0, self.x_cop, xdd, self.gait.feet[list(self.gait.stance)], s.dt
@@ -115,7 +115,7 @@ class HromLoop:
         s, settings, x, r_sw = self.scenario, self.settings, self.x, self.r_ws.T
         t = k * s.dt
         s_pos, s_vel = r_sw @ x[:3], r_sw @ x[6:9]
-        r_wb, omega = self.plant.body_rotation(x), self.plant.angular_velocity(x)
+        r_wb, omega = self.plant.pose(x)
         self.lam[:] = 0.0
         for j, i in enumerate(self.gait.stance):
             self.lam[3 * i : 3 * i + 3] = out.foot_forces[j]

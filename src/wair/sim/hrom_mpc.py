@@ -131,7 +131,7 @@ class MpcLoop(HromLoop):
             thrusts, "fan", forces, norms, self.cone.angles(thrusts), np.zeros(6), False, status, 0, 0.0,
             float(norms.max()),
         )  # fmt: skip
-        r_wb = self.plant.body_rotation(x)
+        r_wb = self.plant.pose(x)[0]
         err = rotation_log(r_wb @ self.r_target.T)
         thrust_s = r_sw @ forces.sum(axis=0)
         out = ControlStep(lam_w, dist, thrust_s, wrench, alloc, alloc.needed, err, self.pitch_target)

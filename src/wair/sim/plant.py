@@ -65,6 +65,7 @@ class HromPlant:
         self.model = Hrom(chart, emitter)
         self._hips_c = np.array(chart.hip_offsets, dtype=float)
         self._leg_states = self.model.kernel("leg_states_from_footholds")
+        self._pose: tuple | None = None  # (state, R_WB, omega) of ``pose``
 
     # ------------------------------------------------------------------ state conversion
 
@@ -79,6 +80,14 @@ class HromPlant:
     def angular_velocity(self, x: np.ndarray) -> np.ndarray:
         """omega (rad/s, world) = R_WC E(Phi_C) Phidot_C."""
         return world_angular_velocity(x[3:6], x[9:12])
+
+    def pose(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(R_WB, omega) of the state ``x``, kept for the last state asked about (a loop asks twice a
+        step): the state object is held, so the same object is the same state unless changed in
+        place, which the loops never do."""
+        if self._pose is None or self._pose[0] is not x:
+            self._pose = (x, self.body_rotation(x), self.angular_velocity(x))
+        return self._pose[1], self._pose[2]
 
     def state(self, p_b: np.ndarray, r_wb: np.ndarray, pdot_b: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Plant state of a pose (m, world; body to world rotation) and rates (m/s, rad/s, world)."""
