@@ -70,7 +70,8 @@ class Distribution:
     @property
     def feasible(self) -> bool:
         """The commanded total force and COP are realised to 1e-6 and every foot is in its cone."""
-        return bool(np.max(np.abs(self.residual)) <= 1e-6 and np.min(self.cone_margin) >= -1e-6)
+        worst = max(map(abs, self.residual.tolist()))  # floats: NumPy's reductions are slow on 4 entries
+        return worst <= 1e-6 and min(self.cone_margin.tolist()) >= -1e-6
 
 
 class ForceDistribution:

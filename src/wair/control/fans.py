@@ -90,14 +90,16 @@ class FanCone:
         """``t`` (n, 3) moved into the exact (modelled) set: t_z >= 0, the lateral part cut to the
         cone, then the whole scaled to t_max; a no-op on what is inside (the QP's answers leave it by
         its tolerance, 1e-9 at most)."""
-        t = t.copy()
-        d = self.modelled
-        t[:, 2] = np.maximum(t[:, 2], 0.0)
-        if d < 0.5 * math.pi:
-            lateral, reach = np.hypot(t[:, 0], t[:, 1]), math.tan(d) * t[:, 2]
-            over = lateral > reach
-            t[over, :2] *= (reach[over] / lateral[over])[:, None]
-        norms = np.sqrt((t * t).sum(axis=1))
-        over = norms > self.t_max
-        t[over] *= (self.t_max / norms[over])[:, None]
-        return t
+        d, t_max = self.modelled, self.t_max
+        slope = math.tan(d) if d < 0.5 * math.pi else None
+        out = []
+        for tx, ty, tz in t.tolist():  # floats: NumPy is slow on a few fans (hot path of the MPC)
+            tz = max(tz, 0.0)
+            lateral = math.hypot(tx, ty)
+            if slope is not None and lateral > slope * tz:
+                tx, ty = tx * (slope * tz / lateral), ty * (slope * tz / lateral)
+            norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+            if norm > t_max:
+                tx, ty, tz = tx * (t_max / norm), ty * (t_max / norm), tz * (t_max / norm)
+            out.append((tx, ty, tz))
+        return np.array(out, dtype=float).reshape(-1, 3)

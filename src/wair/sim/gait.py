@@ -86,7 +86,7 @@ class DiagonalGait:
         """All four feet (4, 3, m, slope frame) with the COM at ``x_com`` (S-x)."""
         s = min(1.0, max(0.0, (x_com - self.x_cop) / self.step_length + 0.5))
         out = self.feet.copy()
-        for i in self.swing:
-            out[i] = (1 - s) * self.feet[i] + s * self.targets[i]
-            out[i, 2] += 4.0 * self.swing_height * s * (1.0 - s)
+        swing = list(self.swing)
+        out[swing] = (1 - s) * self.feet[swing] + s * self.targets[swing]
+        out[swing, 2] += 4.0 * self.swing_height * s * (1.0 - s)
         return out

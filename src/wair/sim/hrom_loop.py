@@ -84,10 +84,11 @@ class HromLoop:
     def step(self, k: int) -> tuple[float, str] | None:
         """MPC step ``k``: control, log row, checks, plant; returns (time, why) if the run stops."""
         s, r_sw = self.scenario, self.r_ws.T
-        xv = np.array([(r_sw @ self.x[:3])[0], (r_sw @ self.x[6:9])[0]])
+        s_pos, s_vel = r_sw @ self.x[:3], r_sw @ self.x[6:9]
+        xv = np.array([s_pos[0], s_vel[0]])
         self.x_cop = cop_rule(xv[0], self.x_cop, s.stride)
         res, xdd, out = self.decide(k, xv)
-        return self._finish(k, xv, res, xdd, out)
+        return self._finish(k, xv, s_pos, s_vel, res, xdd, out)
 
     def decide(self, k: int, xv: np.ndarray):
         """(the VLIP MPC's result, its xddot (m/s^2), the ``ControlStep``) of step ``k``."""
@@ -110,11 +111,11 @@ class HromLoop:
         self.time["controller"] += clock() - t1
         return res, xdd, out
 
-    def _finish(self, k: int, xv: np.ndarray, res, xdd: float, out) -> tuple[float, str] | None:
-        """Log row ``k``, its checks and the plant over the step under ``out``."""
+    def _finish(self, k: int, xv: np.ndarray, s_pos, s_vel, res, xdd: float, out) -> tuple[float, str] | None:
+        """Log row ``k``, its checks and the plant over the step under ``out``; ``s_pos``, ``s_vel``
+        the COM's position and velocity in S (m, m/s)."""
         s, settings, x, r_sw = self.scenario, self.settings, self.x, self.r_ws.T
         t = k * s.dt
-        s_pos, s_vel = r_sw @ x[:3], r_sw @ x[6:9]
         r_wb, omega = self.plant.pose(x)
         self.lam[:] = 0.0
         for j, i in enumerate(self.gait.stance):
@@ -208,7 +209,9 @@ class HromLoop:
         cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
         for j, i in enumerate(self.gait.stance):
             cone[5 * i : 5 * i + 5] = [1.0, *d.forces[j].tolist(), float(d.cone_margin[j])]
-        thr = np.column_stack([a.forces, a.norms, a.angles]).ravel().tolist()
+        thr = []
+        for force, norm, angle in zip(a.forces.tolist(), a.norms.tolist(), a.angles.tolist()):
+            thr += [*force, norm, angle]
         p_b, pdot = self.x[:3], self.x[6:9]
         hrom = [*p_b.tolist(), *euler_zyx(r_wb).tolist(), *out.attitude_error.tolist(), out.pitch]
         hrom += [
@@ -220,9 +223,10 @@ class HromLoop:
             s_vel[2],
             self.gait.pair_index,
         ]
-        hrom += [*cone, float(np.abs(d.residual).max()), d.iterations, d.solve_time_us]
+        hrom += [*cone, max(map(abs, d.residual.tolist())), d.iterations, d.solve_time_us]
         hrom += feet_now.ravel().tolist() + legs + margins[:4] + thr
-        hrom += [a.needed, float(a.saturated), float(np.abs(a.residual).max()), a.iterations, a.solve_time_us]
+        a_residual = max(map(abs, a.residual.tolist()))
+        hrom += [a.needed, float(a.saturated), a_residual, a.iterations, a.solve_time_us]
         hrom += out.thrust_force_s.tolist() + out.wrench.tolist() + [pred, math.nan]
         row[n_vlip:] = hrom
         if k > 0:
