@@ -84,7 +84,7 @@ class HromLoop:
     def step(self, k: int) -> tuple[float, str] | None:
         """MPC step ``k``: control, log row, checks, plant; returns (time, why) if the run stops."""
         s, r_sw = self.scenario, self.r_ws.T
-        s_pos, s_vel = r_sw @ self.x[:3], r_sw @ self.x[6:9]
+        s_pos, s_vel = r_sw @ self.x[:3], r_sw @ self.x[6:9]  # m, m/s
         xv = np.array([s_pos[0], s_vel[0]])
         self.x_cop = cop_rule(xv[0], self.x_cop, s.stride)
         res, xdd, out = self.decide(k, xv)
@@ -112,8 +112,7 @@ class HromLoop:
         return res, xdd, out
 
     def _finish(self, k: int, xv: np.ndarray, s_pos, s_vel, res, xdd: float, out) -> tuple[float, str] | None:
-        """Log row ``k``, its checks and the plant over the step under ``out``; ``s_pos``, ``s_vel``
-        the COM's position and velocity in S (m, m/s)."""
+        """Log row ``k``, its checks and the plant under ``out``; ``s_pos``, ``s_vel``: the COM in S."""
         s, settings, x, r_sw = self.scenario, self.settings, self.x, self.r_ws.T
         t = k * s.dt
         r_wb, omega = self.plant.pose(x)
@@ -209,20 +208,12 @@ class HromLoop:
         cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
         for j, i in enumerate(self.gait.stance):
             cone[5 * i : 5 * i + 5] = [1.0, *d.forces[j].tolist(), float(d.cone_margin[j])]
-        thr = []
-        for force, norm, angle in zip(a.forces.tolist(), a.norms.tolist(), a.angles.tolist()):
-            thr += [*force, norm, angle]
+        fans = zip(a.forces.tolist(), a.norms.tolist(), a.angles.tolist())
+        thr = [v for force, norm, angle in fans for v in (*force, norm, angle)]
         p_b, pdot = self.x[:3], self.x[6:9]
         hrom = [*p_b.tolist(), *euler_zyx(r_wb).tolist(), *out.attitude_error.tolist(), out.pitch]
-        hrom += [
-            *pdot.tolist(),
-            *omega.tolist(),
-            s_pos[1],
-            s_pos[2],
-            s_vel[1],
-            s_vel[2],
-            self.gait.pair_index,
-        ]
+        hrom += [*pdot.tolist(), *omega.tolist(), s_pos[1], s_pos[2], s_vel[1], s_vel[2]]
+        hrom.append(self.gait.pair_index)
         hrom += [*cone, max(map(abs, d.residual.tolist())), d.iterations, d.solve_time_us]
         hrom += feet_now.ravel().tolist() + legs + margins[:4] + thr
         a_residual = max(map(abs, a.residual.tolist()))
