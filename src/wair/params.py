@@ -1,4 +1,5 @@
-"""Husky parameters: defaults from ``data/husky.toml``, the vector the generated C reads."""
+"""Husky parameters: defaults from ``data/husky.toml``, a user's robot file in the same schema
+(``HuskyParams.from_toml``, ``to_toml``), the vector the generated C reads."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import math
 import tomllib
 from dataclasses import dataclass, field, fields
 from importlib import resources
+from os import PathLike
+from pathlib import Path
 
 import numpy as np
 
@@ -34,6 +37,8 @@ def _defaults() -> tuple[dict, dict]:
 
 
 _MODEL, _LIMITS = _defaults()
+#: The tables of a robot file and the keys each may hold (``data/husky.toml``'s).
+TABLES = {"model": tuple(_MODEL), "limits": tuple(_LIMITS)}
 #: Names of the entries of the generated functions' parameter vector, in order.
 MODEL_FIELDS = tuple(_MODEL)
 
@@ -203,6 +208,71 @@ class HuskyParams:
                 f"HuskyParams.contact_impedance: expected a value in (0, 1), got {self.contact_impedance}"
             )
 
+    @classmethod
+    def from_toml(cls, path: str | PathLike) -> HuskyParams:
+        """The robot of a TOML file in ``husky.toml``'s schema (tables ``[model]`` and ``[limits]``,
+        SI units, the body frame of this class); keys the file leaves out keep their defaults.
+        ValueError naming the file and the key on an unreadable file, an unknown table or key, or a
+        bad value (the checks of the class)."""
+        path = Path(path)
+        values = _read_toml(path)
+        try:
+            return cls(**values)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+
+    def to_dict(self) -> dict[str, dict[str, float | list]]:
+        """The parameters as ``husky.toml``'s tables: {"model": {...}, "limits": {...}}, arrays as
+        nested lists (JSON- and TOML-ready)."""
+        return {
+            table: {k: np.asarray(getattr(self, k)).tolist() for k in keys} for table, keys in TABLES.items()
+        }
+
+    def to_toml(self, path: str | PathLike) -> None:
+        """Write the parameters to ``path`` in ``husky.toml``'s schema; ``from_toml`` reads back the
+        same values to the bit (floats are written with ``repr``)."""
+        lines = ["# Husky parameters written by wair (HuskyParams.to_toml); schema of wair's husky.toml."]
+        for table, entries in self.to_dict().items():
+            lines.append(f"\n[{table}]")
+            lines += [f"{key} = {_toml_text(value)}" for key, value in entries.items()]
+        Path(path).write_text("\n".join(lines) + "\n")
+
     def vector(self) -> np.ndarray:
         """The parameter vector ``p`` of the generated functions (layout in ``generated/*.h``)."""
         return np.concatenate([np.ravel(getattr(self, name)) for name in MODEL_FIELDS]).astype(float)
+
+
+def _read_toml(path: Path) -> dict:
+    """The values a robot file sets, by field name (``HuskyParams.from_toml``)."""
+    try:
+        with path.open("rb") as f:
+            data = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"{path}: expected a readable TOML robot file ({e})") from None
+    tables = ", ".join(f"[{t}]" for t in TABLES)
+    values = {}
+    for table, entries in data.items():
+        if not isinstance(entries, dict):
+            raise ValueError(f"{path}: {table!r} is not in a table; expected the keys inside {tables}")
+        if table not in TABLES:
+            raise ValueError(f"{path}: unknown table [{table}]; expected {tables}")
+        for key, value in entries.items():
+            if key not in TABLES[table]:
+                raise ValueError(f"{path}: unknown key {key!r} in [{table}]; expected one of {TABLES[table]}")
+            values[key] = _toml_value(path, f"[{table}] {key}", value)
+    return values
+
+
+def _toml_value(path: Path, where: str, value):
+    """A robot file's number or matrix (nested lists of numbers), else a ValueError naming it."""
+    flat = np.ravel(np.array(value, dtype=object)) if isinstance(value, list) else [value]
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in flat):
+        raise ValueError(f"{path}: {where}: expected a number or a matrix of numbers, got {value!r}")
+    return np.array(value, dtype=float) if isinstance(value, list) else float(value)
+
+
+def _toml_text(value) -> str:
+    """TOML text of a float or nested lists of floats, exact on reading (``repr``)."""
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_text(v) for v in value) + "]"
+    return repr(float(value))
