@@ -36,6 +36,10 @@ _LAZY = {
 
 
 def __getattr__(name: str):
+    if name == "__version__":
+        from .report.provenance import version
+
+        return version()
     if name in _LAZY:
         module, attr = _LAZY[name]
         mod = import_module(module)

@@ -1,7 +1,8 @@
 """Everything a run or a sweep writes, from the data ``wair.sim`` returns.
 
 A VLIP run (``write_run``): ``log.csv`` (``wair.sim.schema.LOG_COLUMNS``), ``summary.json``
-(``wair.sim.summary``) and the paper's figures (``vlip_figures.FIGURES``). An HROM run
+(``wair.sim.summary``, and what made the run under "provenance": ``wair.report.provenance``) and
+the paper's figures (``vlip_figures.FIGURES``). An HROM run
 (``write_hrom_run``): ``log.csv`` (the VLIP columns for the HROM's COM, then
 ``hrom_columns()``), ``summary.json``, ``vlip_log.csv`` (the VLIP run of the same scenario, the
 prediction it is compared with), the VLIP figures drawn from the HROM's COM and
@@ -22,6 +23,7 @@ from pathlib import Path
 from ..sim.schema import LOG_COLUMNS
 from . import climb_chart, hrom_figures, vlip_figures
 from .files import write_json, write_log, write_table
+from .provenance import provenance
 from .render import render_run
 
 #: The plants' names in titles.
@@ -57,10 +59,15 @@ FEASIBILITY_COLUMNS = (
 )  # fmt: skip
 
 
+def write_summary(out: Path, run) -> Path:
+    """``summary.json``: the run's summary and, under "provenance", what made it (``provenance``)."""
+    return write_json(out / "summary.json", run.summary | {"provenance": provenance(run)})
+
+
 def write_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
     """A VLIP run (``wair.sim.vlip.Run``) into ``out_dir`` (existing): log, summary, figures."""
     out = Path(out_dir)
-    paths = [write_log(out / "log.csv", run.log, LOG_COLUMNS), write_json(out / "summary.json", run.summary)]
+    paths = [write_log(out / "log.csv", run.log, LOG_COLUMNS), write_summary(out, run)]
     if figures:
         paths += vlip_figures.write_figures(run.log, run.scenario, out, progress)
     return paths
@@ -71,7 +78,7 @@ def write_hrom_run(run, out_dir: str | Path, figures: bool = True, progress: Pro
     summary, the VLIP run's log and, with ``figures``, the VLIP run's figures (from the HROM's
     COM) and ``HROM_FIGURES``."""
     out = Path(out_dir)
-    paths = [write_log(out / "log.csv", run.log), write_json(out / "summary.json", run.summary)]
+    paths = [write_log(out / "log.csv", run.log), write_summary(out, run)]
     if run.vlip is not None:
         paths.append(write_log(out / "vlip_log.csv", run.vlip.log, LOG_COLUMNS))
     if figures:
