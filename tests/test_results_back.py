@@ -1,12 +1,19 @@
-"""Results that say what made them: ``summary.json``'s "provenance" block (``wair.report.provenance``)."""
+"""Results that say what made them and load back: ``summary.json``'s "provenance" block
+(``wair.report.provenance``) and ``wair.load`` (``wair.report.load``)."""
 
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
+import pytest
+
 import wair
+from wair.control.hrom import HromSettings
 from wair.report.outputs import write_hrom_run, write_run
 from wair.sim.hrom import run_hrom
 from wair.sim.scenario import Scenario
@@ -17,7 +24,7 @@ def test_a_vlip_summary_records_version_commit_platform_and_inputs(tmp_path: Pat
     write_run(run, tmp_path, figures=False)
     block = json.loads((tmp_path / "summary.json").read_text())["provenance"]
     assert block["wair_version"] == wair.__version__ != "unknown"
-    assert block["scenario"] == run.scenario.to_dict() and block["scenario"]["mu"] == 0.6
+    assert block["scenario"]["mu"] == 0.6 and block["scenario"]["xdot0"] is None
     assert block["params"]["model"]["mass"] == 8.5
     assert block["params"] == run.scenario.husky_params().to_dict()
     assert block["settings"] is None and block["seed"] is None
@@ -36,3 +43,71 @@ def test_an_hrom_summary_records_the_controller_settings(tmp_path: Path) -> None
     block = json.loads((tmp_path / "summary.json").read_text())["provenance"]
     assert block["settings"]["controller"] == "vlip"
     assert block["settings"]["mpc"]["input_blocks"] == [1, 4]
+
+
+def _same_log(a: dict, b: dict, tol: float = 0.0) -> bool:
+    """Equal logs (to ``tol``; 0: bit for bit), but for the wall-clock columns."""
+    timed = {c for c in a if c.endswith("_us")}
+    same = [
+        np.array_equal(a[c], b[c])
+        if a[c].dtype == object
+        else np.allclose(a[c], b[c], rtol=0, atol=tol, equal_nan=True)
+        for c in a
+        if c not in timed
+    ]
+    return a.keys() == b.keys() and all(same)
+
+
+def test_load_gives_the_log_summary_and_inputs_and_reproduces_the_run(tmp_path: Path) -> None:
+    run = wair.simulate(duration=0.3, relinearise_dlambda=float("inf"), params={"mass": 8.3})
+    write_run(run, tmp_path, figures=False)
+    loaded = wair.load(tmp_path)
+    assert isinstance(loaded.log, pd.DataFrame) and len(loaded.log) == len(run.log["t"])
+    np.testing.assert_array_equal(loaded.log["x"].to_numpy(), run.log["x"])
+    assert loaded.summary["steps"] == run.summary["steps"] and loaded.plant == "vlip"
+    assert loaded.scenario.to_dict() == run.scenario.to_dict()
+    assert loaded.scenario.relinearise_dlambda == float("inf") and loaded.params.mass == 8.3
+    assert loaded.summary["inputs"]["relinearise_dlambda"] == "inf"
+    assert _same_log(wair.simulate(loaded.scenario).log, run.log)
+
+
+def test_load_rebuilds_an_hrom_mpc_run_with_its_settings(tmp_path: Path) -> None:
+    settings = HromSettings(controller="hrom-mpc")
+    run = run_hrom(Scenario(duration=0.2, mu=0.7), settings, compare_vlip=False)
+    write_hrom_run(run, tmp_path, figures=False)
+    loaded = wair.load(tmp_path)
+    assert loaded.settings == settings and loaded.plant == "hrom" and loaded.vlip_log is None
+    # To rounding: ProxSuite's Python solver rounds differently with its inputs' memory alignment
+    # (seen at 3e-12 N after a reload); the same process's second run is bit-identical.
+    assert _same_log(loaded.rerun().log, run.log, tol=1e-9)
+
+
+class _SteeperScenario(Scenario):
+    """A user's subclass: its class is recorded and rebuilt."""
+
+
+def test_a_scenario_subclass_is_recorded_and_rebuilt(tmp_path: Path) -> None:
+    run = wair.simulate(_SteeperScenario(duration=0.1, slope_deg=45.0))
+    write_run(run, tmp_path, figures=False)
+    loaded = wair.load(tmp_path)
+    assert type(loaded.scenario) is type(run.scenario)
+    assert loaded.scenario.slope_deg == 45.0
+
+
+def test_load_refuses_what_is_not_a_run_folder(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="expected a run folder with a summary.json"):
+        wair.load(tmp_path)
+    (tmp_path / "summary.json").write_text("{not json")
+    with pytest.raises(ValueError, match="expected the JSON a run writes"):
+        wair.load(tmp_path)
+    (tmp_path / "summary.json").write_text(json.dumps({"steps": 3}))
+    with pytest.raises(ValueError, match="'provenance' block"):
+        wair.load(tmp_path)
+    run = wair.simulate(duration=0.05)
+    good = tmp_path / "good"
+    good.mkdir()
+    write_run(run, good, figures=False)
+    (good / "log.csv").unlink()
+    with pytest.raises(ValueError, match="log.csv"):
+        wair.load(good)
+    shutil.rmtree(good)

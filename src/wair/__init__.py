@@ -22,6 +22,7 @@ __all__ = [
     "Vlip",
     "discretise_affine",
     "leg_index",
+    "load",
     "numeric",
     "simulate",
 ]
@@ -31,6 +32,7 @@ _LAZY = {
     "Mpc": ("wair.control.mpc", "Mpc"),
     "simulate": ("wair.sim.vlip", "simulate"),
     "Scenario": ("wair.sim.scenario", "Scenario"),
+    "load": ("wair.report.load", "load"),
     "numeric": ("wair.dynamics.numeric", None),
 }
 

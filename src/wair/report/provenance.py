@@ -6,6 +6,7 @@ robot's parameters, the controller's settings, the seed of any randomness), so t
 from __future__ import annotations
 
 import dataclasses
+import math
 import platform
 import subprocess
 import sys
@@ -74,19 +75,22 @@ def provenance(run, seed: int | None = None) -> dict:
         "git_commit": git_commit(),
         **machine(),
         "scenario_type": f"{type(scenario).__module__}.{type(scenario).__qualname__}",
-        "scenario": scenario.to_dict(),
+        "scenario": json_ready(dataclasses.asdict(scenario)),
         "params": scenario.husky_params().to_dict(),
-        "settings": None if settings is None else _plain(dataclasses.asdict(settings)),
+        "settings": None if settings is None else json_ready(dataclasses.asdict(settings)),
         "seed": seed,
     }
 
 
-def _plain(value):
-    """``value`` with tuples as lists and NumPy values as Python ones (JSON-ready)."""
+def json_ready(value):
+    """``value`` with tuples as lists, NumPy values as Python ones and non-finite floats as the
+    strings "inf", "-inf", "nan" (JSON has no such numbers; ``wair.load`` reads them back)."""
     if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
+        return {k: json_ready(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
+        return [json_ready(v) for v in value]
     if isinstance(value, np.ndarray | np.generic):
-        return value.tolist()
+        return json_ready(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)
     return value
