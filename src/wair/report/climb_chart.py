@@ -16,8 +16,8 @@ model), mu and "bound" (each controller that ran, "hrom-mpc" or "vlip", and "sta
 
 Files (``write_climb``): ``climb.csv`` (``COLUMNS``, one row per fan model, mu and bound; an empty
 cell where no slope of the sweep succeeded), ``climb.json`` (the slopes, those rows, and every
-run's cell: ``CELL_COLUMNS``) and ``climb.png``: one panel per fan model, the steepest slope
-against mu, one line per bound.
+run's cell: ``CELL_COLUMNS``) and ``climb.png`` (or ``.svg``, ``.pdf``: ``write_climb``'s
+``format``): one panel per fan model, the steepest slope against mu, one line per bound.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from .figures import figure, save
+from .figures import DPI, FigureFormat, figure, figure_legend
 from .files import write_json, write_table
 
 #: Columns of ``climb.csv`` (degrees).
@@ -99,10 +99,11 @@ def steepest_rows(cells: Sequence[dict]) -> list[dict]:
     return rows
 
 
-def climb_figure(rows: Sequence[dict], path: str | Path, title: str = "") -> Path:
-    """One panel per fan model: the steepest slope climbed against mu, per bound (``STYLES``)."""
+def climb_figure(rows: Sequence[dict], title: str = ""):
+    """One panel per fan model: the steepest slope climbed against mu, per bound (``STYLES``),
+    the legend under the panels; the ``Figure``."""
     deflections = sorted({r["fan_deflection_deg"] for r in rows})
-    fig = figure(max(5.0, 4.2 * len(deflections)), 4.8)
+    fig = figure(max(5.0, 4.2 * len(deflections)), 5.2)
     axes = fig.subplots(1, len(deflections), sharey=True, squeeze=False)[0]
     for ax, deflection in zip(axes, deflections, strict=True):
         for bound in dict.fromkeys(r["bound"] for r in rows):
@@ -118,15 +119,19 @@ def climb_figure(rows: Sequence[dict], path: str | Path, title: str = "") -> Pat
         ax.set_ylim(-2, 92)
         ax.grid(True, alpha=0.3)
     axes[0].set_ylabel("steepest slope of the sweep climbed (deg)")
-    axes[0].legend(fontsize=8, loc="lower right")
+    figure_legend(fig, axes, ncol=3)
     fig.suptitle("The steepest slope climbed" + (f": {title}" if title else ""), fontsize=11)
-    return save(fig, path)
+    return fig
 
 
-def write_climb(summaries: Sequence[dict], out_dir: str | Path, title: str = "") -> list[Path]:
+def write_climb(
+    summaries: Sequence[dict], out_dir: str | Path, title: str = "", format: str = "png", dpi: int = DPI
+) -> list[Path]:
     """``climb.csv``, ``climb.json`` and ``climb.png`` of an HROM sweep's ``summaries`` into
-    ``out_dir`` (existing)."""
-    out = Path(out_dir)
+    ``out_dir`` (existing), the chart in ``format`` ("png", "svg" or "pdf") at ``dpi``
+    (``wair.report.figures.FigureFormat``: ValueError on a bad one, before any file is written);
+    the paths written."""
+    style, out = FigureFormat(format, dpi), Path(out_dir)
     cells = [cell(s) for s in summaries]
     rows = steepest_rows(cells)
     data = {
@@ -141,7 +146,7 @@ def write_climb(summaries: Sequence[dict], out_dir: str | Path, title: str = "")
     return [
         write_table(out / "climb.csv", COLUMNS, rows),
         write_json(out / "climb.json", data),
-        climb_figure(rows, out / "climb.png", title),
+        style.save(climb_figure(rows, title), out / "climb.png"),
     ]
 
 

@@ -1,5 +1,6 @@
 """The design chart of ``wair design``: the least thrust a climb needs (``wair.statics``) across
-slopes, friction coefficients and fan models, as ``design.csv``, ``design.json`` and ``design.png``.
+slopes, friction coefficients and fan models, as ``design.csv``, ``design.json`` and ``design.png``
+(or ``.svg``, ``.pdf``: ``write_design``'s ``format``).
 
 Rows (``COLUMNS``, one per slope, mu and deflection): degrees and N; ``min_total_thrust_N``,
 ``min_max_fan_thrust_N`` and ``thrust_to_weight`` are ``inf`` in the CSV (null in the JSON) where
@@ -15,7 +16,7 @@ from pathlib import Path
 
 from ..params import HuskyParams
 from ..statics import ClimbStatics, FanModel, MinimumThrust, StaticsSettings
-from .figures import figure, save
+from .figures import DPI, FigureFormat, figure, legend
 from .files import write_json, write_table
 
 #: Columns of ``design.csv``, in order (units in the names).
@@ -78,11 +79,18 @@ def _finite(row: dict) -> dict:
 
 
 def write_design(
-    results: Sequence[MinimumThrust], out_dir: str | Path, settings: StaticsSettings, title: str = ""
+    results: Sequence[MinimumThrust],
+    out_dir: str | Path,
+    settings: StaticsSettings,
+    title: str = "",
+    format: str = "png",
+    dpi: int = DPI,
 ) -> list[Path]:
     """``design.csv``, ``design.json`` (the settings, the weight and the rows) and ``design.png``
-    of ``results`` (one stance, one T_max) into ``out_dir`` (existing)."""
-    out, rows = Path(out_dir), [design_row(r) for r in results]
+    of ``results`` (one stance, one T_max) into ``out_dir`` (existing), the chart in ``format``
+    ("png", "svg" or "pdf") at ``dpi`` (``wair.report.figures.FigureFormat``: ValueError on a bad
+    one, before any file is written); the paths written."""
+    style, out, rows = FigureFormat(format, dpi), Path(out_dir), [design_row(r) for r in results]
     weight = results[0].weight if results else math.nan
     limit = 4 * results[0].max_thrust / weight if results else math.nan
     data = {
@@ -96,14 +104,15 @@ def write_design(
     return [
         write_table(out / "design.csv", COLUMNS, rows),
         write_json(out / "design.json", data),
-        design_figure(rows, limit, out / "design.png", title),
+        style.save(design_figure(rows, limit, title), out / "design.png"),
     ]
 
 
-def design_figure(rows: Sequence[dict], limit: float, path: str | Path, title: str = "") -> Path:
+def design_figure(rows: Sequence[dict], limit: float, title: str = ""):
     """The least thrust-to-weight against slope, one curve per mu (colour) and deflection (line
-    style); hollow marks where one fan would need more than T_max, the fans' limit 4 T_max / W."""
-    fig = figure(9.0, 6.0)
+    style); hollow marks where one fan would need more than T_max, the fans' limit 4 T_max / W
+    (``limit``); the legend right of the axes; the ``Figure``."""
+    fig = figure(11.0, 6.0)
     ax = fig.subplots()
     mus = sorted({r["mu"] for r in rows})
     deflections = sorted({r["deflection_deg"] for r in rows})
@@ -129,8 +138,8 @@ def design_figure(rows: Sequence[dict], limit: float, path: str | Path, title: s
     note = "a curve ends where no thrust holds the robot; hollow: a fan over T_max"
     ax.set_title((title or "The least thrust a climb needs") + "\n" + note, fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    return save(fig, path)
+    legend(ax)
+    return fig
 
 
 def format_summary(rows: Sequence[dict]) -> str:

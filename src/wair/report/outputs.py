@@ -12,26 +12,34 @@ feasibility map ``hrom_feasibility.csv/.json/.png`` (``FEASIBILITY_COLUMNS``). A
 controllers or fan models (``write_sweeps``) writes those files per controller and fan model, each
 name prefixed with both (``hrom-mpc_fans20deg_sweep.csv``, ``sweep_groups``), and can write the
 chart of the steepest slope climbed (``wair.report.climb_chart``).
+
+Every writer takes ``format`` ("png", the default, "svg" or "pdf") and ``dpi`` for its static
+figures (``wair.report.figures.FigureFormat``: one validation, one save), names them with that
+format's suffix and returns the paths it wrote; animations are GIF in every format. ``drawings``
+gives a run's static figures as matplotlib ``Figure`` objects, as the writers draw them.
 """
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 
 from ..sim.schema import LOG_COLUMNS
 from . import climb_chart, hrom_figures, vlip_figures
+from .figures import DPI, FigureFormat
 from .files import write_json, write_log, write_table
-from .provenance import provenance
-from .render import render_run
+from .provenance import json_ready, provenance
+from .render import NAME, render_run
 
 #: The plants' names in titles.
 TITLES = {"hrom": "HROM", "mujoco": "MuJoCo"}
 
 Progress = Callable[[int, int], None] | None
 
-#: The figures ``write_hrom_run`` writes beside the VLIP run's (``vlip_figures.FIGURES``).
+#: The figures ``write_hrom_run`` writes beside the VLIP run's (``vlip_figures.FIGURES``), in the
+#: default format (``FigureFormat.names`` gives them in another; the animation is GIF in every one).
 HROM_FIGURES = (
     "hrom_com.png",
     "hrom_attitude.png",
@@ -40,6 +48,9 @@ HROM_FIGURES = (
     "hrom_thrust.png",
     "hrom_animation.gif",
 )
+#: The figures ``write_mujoco_run`` writes beside the HROM run's: the contact figure and, where
+#: this machine can draw offscreen, MuJoCo's render (``wair.report.render.NAME``).
+MUJOCO_FIGURES = ("mujoco_contact.png", NAME)
 #: Columns of ``sweep.csv``, in order (units in the names).
 TABLE_COLUMNS = (
     "slope_deg", "mu", "success", "failure", "failure_time_s", "thrust_max_along_N", "thrust_max_normal_N",
@@ -60,62 +71,106 @@ FEASIBILITY_COLUMNS = (
 
 
 def write_summary(out: Path, run) -> Path:
-    """``summary.json``: the run's summary and, under "provenance", what made it (``provenance``)."""
-    return write_json(out / "summary.json", run.summary | {"provenance": provenance(run)})
+    """``summary.json``: the run's summary and, under "provenance", what made it (``provenance``);
+    an infinite input (``relinearise_dlambda=inf``, the paper's LTI model) is written "inf"."""
+    return write_json(out / "summary.json", json_ready(run.summary) | {"provenance": provenance(run)})
 
 
-def write_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
-    """A VLIP run (``wair.sim.vlip.Run``) into ``out_dir`` (existing): log, summary, figures."""
-    out = Path(out_dir)
+def write_run(
+    run,
+    out_dir: str | Path,
+    figures: bool = True,
+    progress: Progress = None,
+    format: str = "png",
+    dpi: int = DPI,
+) -> list[Path]:
+    """A VLIP run (``wair.sim.vlip.Run``) into ``out_dir`` (existing): log, summary and, with
+    ``figures``, ``vlip_figures.FIGURES`` in ``format`` ("png", "svg" or "pdf") at ``dpi`` (the
+    animation GIF in every format: ``FigureFormat``); the paths written. Raises ValueError on a bad
+    ``format`` or ``dpi`` before writing anything."""
+    style, out = FigureFormat(format, dpi), Path(out_dir)
     paths = [write_log(out / "log.csv", run.log, LOG_COLUMNS), write_summary(out, run)]
     if figures:
-        paths += vlip_figures.write_figures(run.log, run.scenario, out, progress)
+        paths += vlip_figures.write_figures(run.log, run.scenario, out, progress, style=style)
     return paths
 
 
-def write_hrom_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
+def write_hrom_run(
+    run,
+    out_dir: str | Path,
+    figures: bool = True,
+    progress: Progress = None,
+    format: str = "png",
+    dpi: int = DPI,
+) -> list[Path]:
     """An HROM run (``wair.sim.hrom.HromRun``) into ``out_dir`` (existing): log (every column),
     summary, the VLIP run's log and, with ``figures``, the VLIP run's figures (from the HROM's
-    COM) and ``HROM_FIGURES``."""
-    out = Path(out_dir)
+    COM, titled for the plant and controller) and ``HROM_FIGURES``, in ``format`` at ``dpi`` as
+    ``write_run``'s; the paths written. ``progress(done, 7)`` after the VLIP figures, each HROM
+    figure and the animation."""
+    style, out = FigureFormat(format, dpi), Path(out_dir)
     paths = [write_log(out / "log.csv", run.log), write_summary(out, run)]
     if run.vlip is not None:
         paths.append(write_log(out / "vlip_log.csv", run.vlip.log, LOG_COLUMNS))
     if figures:
-        paths += _hrom_figures(run, out, progress)
+        paths += _hrom_figures(run, out, progress, style)
     return paths
 
 
-def _hrom_figures(run, out: Path, progress: Progress) -> list[Path]:
-    s, log, controller = run.scenario, run.log, run.settings.controller
-    params = s.husky_params()
+def _names(run) -> tuple[str, str, str]:
+    """The plant's name in titles, the controller and the title of an HROM or MuJoCo run."""
+    s, controller = run.scenario, run.settings.controller
     plant = TITLES.get(run.summary["plant"], run.summary["plant"])
-    title = f"{plant}, {controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
+    return plant, controller, f"{plant}, {controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
+
+
+def _hrom_drawings(run) -> dict[str, Callable]:
+    """The static figures of ``HROM_FIGURES`` (and ``mujoco_contact.png`` of a MuJoCo run) of an
+    HROM or MuJoCo run: default file name -> a call drawing its ``Figure``."""
+    s, log = run.scenario, run.log
+    params = s.husky_params()
+    _, controller, title = _names(run)
     vlip_log = run.vlip.log if run.vlip is not None else None
-    jobs = [
-        lambda: vlip_figures.write_figures(log, s, out, label=f"{plant}, {controller}"),
-        lambda: hrom_figures.plot_com(
-            log, vlip_log, out / "hrom_com.png", title + ": COM, VLIP prediction vs HROM", params.vlip_height
-        ),
-        lambda: hrom_figures.plot_attitude(
-            log, run.settings.attitude_bound, out / "hrom_attitude.png", title
-        ),
-        lambda: hrom_figures.plot_feet(log, s.mu, out / "hrom_feet.png", title),
-        lambda: hrom_figures.plot_legs(log, params, out / "hrom_legs.png", title),
-        lambda: hrom_figures.plot_thrust(
+    out = {
+        "hrom_com.png": partial(hrom_figures.plot_com, log, vlip_log, title, params.vlip_height),
+        "hrom_attitude.png": partial(hrom_figures.plot_attitude, log, run.settings.attitude_bound, title),
+        "hrom_feet.png": partial(hrom_figures.plot_feet, log, s.mu, title),
+        "hrom_legs.png": partial(hrom_figures.plot_legs, log, params, title),
+        "hrom_thrust.png": partial(
+            hrom_figures.plot_thrust,
             log,
             params.thruster_max_thrust,
-            out / "hrom_thrust.png",
             title,
             params.thruster_deflection,
             controller,
         ),
-        lambda: hrom_figures.animate(log, params, s.slope, out / "hrom_animation.gif"),
+    }
+    if run.summary["plant"] == "mujoco":
+        out["mujoco_contact.png"] = partial(hrom_figures.plot_contact, log, title)
+    return out
+
+
+def drawings(run) -> dict[str, Callable]:
+    """Every static figure a run's writer (``WRITERS``) saves, of a run of any plant: default
+    file name (PNG) -> a call drawing its matplotlib ``Figure`` (the animations are not in it)."""
+    if run.summary["plant"] == "vlip":
+        return vlip_figures.drawings(run.log, run.scenario)
+    plant, controller, _ = _names(run)
+    return vlip_figures.drawings(run.log, run.scenario, plant, controller) | _hrom_drawings(run)
+
+
+def _hrom_figures(run, out: Path, progress: Progress, style: FigureFormat) -> list[Path]:
+    s, log = run.scenario, run.log
+    plant, controller, _ = _names(run)
+    hrom = {name: draw for name, draw in _hrom_drawings(run).items() if name in HROM_FIGURES}
+    jobs: list[Callable[[], list[Path]]] = [
+        lambda: vlip_figures.write_figures(log, s, out, plant=plant, controller=controller, style=style)
     ]
+    jobs += [lambda name=name, draw=draw: [style.save(draw(), out / name)] for name, draw in hrom.items()]
+    jobs.append(lambda: [hrom_figures.animate(log, s.husky_params(), s.slope, out / "hrom_animation.gif")])
     paths: list[Path] = []
     for i, job in enumerate(jobs):
-        result = job()
-        paths += result if isinstance(result, list) else [result]
+        paths += job()
         if progress is not None:
             progress(i + 1, len(jobs))
     return paths
@@ -204,18 +259,24 @@ def feasibility_row(summary: dict) -> dict:
     }
 
 
-#: plant name (``summary["plant"]``) -> what its run writes: ``writer(run, out_dir, figures, progress)``.
-def write_mujoco_run(run, out_dir: str | Path, figures: bool = True, progress: Progress = None) -> list[Path]:
+def write_mujoco_run(
+    run,
+    out_dir: str | Path,
+    figures: bool = True,
+    progress: Progress = None,
+    format: str = "png",
+    dpi: int = DPI,
+) -> list[Path]:
     """A MuJoCo run (``wair.sim.mujoco_loop.run_mujoco``): the HROM run's files (its log with the
-    engine's columns) and, with ``figures``, ``mujoco_contact.png`` and MuJoCo's own offscreen
-    render (``wair.report.render``), or where this machine cannot draw offscreen one line on
-    stderr saying why: ``hrom_animation.gif``, drawn from the log, shows the run then."""
-    out = Path(out_dir)
-    paths = write_hrom_run(run, out, figures, progress)
+    engine's columns) and, with ``figures``, ``MUJOCO_FIGURES``: ``mujoco_contact.png`` (in
+    ``format`` at ``dpi`` as ``write_run``'s) and MuJoCo's own offscreen render (``wair.report.render``,
+    GIF), or where this machine cannot draw offscreen one line on stderr saying why:
+    ``hrom_animation.gif``, drawn from the log, shows the run then. The paths written."""
+    style, out = FigureFormat(format, dpi), Path(out_dir)
+    paths = write_hrom_run(run, out, figures, progress, format, dpi)
     if figures:
-        s = run.scenario
-        title = f"MuJoCo, {run.settings.controller}, slope {s.slope_deg:g} deg, mu {s.mu:g}"
-        paths.append(hrom_figures.plot_contact(run.log, out / "mujoco_contact.png", title))
+        contact = MUJOCO_FIGURES[0]
+        paths.append(style.save(_hrom_drawings(run)[contact](), out / contact))
         rendered, why = render_run(out)
         if rendered is None:
             print(
@@ -227,21 +288,30 @@ def write_mujoco_run(run, out_dir: str | Path, figures: bool = True, progress: P
     return paths
 
 
+#: plant name (``summary["plant"]``) -> what its run writes:
+#: ``writer(run, out_dir, figures, progress, format=, dpi=)``.
 WRITERS = {"vlip": write_run, "hrom": write_hrom_run, "mujoco": write_mujoco_run}
 
 
 def write_sweep(
-    summaries: Sequence[dict], out_dir: str | Path, title: str = "", prefix: str = ""
+    summaries: Sequence[dict],
+    out_dir: str | Path,
+    title: str = "",
+    prefix: str = "",
+    format: str = "png",
+    dpi: int = DPI,
 ) -> list[Path]:
     """``sweep.csv``, ``sweep.json`` and ``sweep.png`` of a sweep's summaries into ``out_dir``
     (existing); for HROM summaries also ``hrom_feasibility.csv``, ``.json`` and ``.png``; every
-    name after ``prefix``."""
-    out = Path(out_dir)
+    name after ``prefix``, the figures in ``format`` ("png", "svg" or "pdf") at ``dpi``
+    (``FigureFormat``); the paths written. Raises ValueError on a bad ``format`` or ``dpi`` before
+    writing anything."""
+    style, out = FigureFormat(format, dpi), Path(out_dir)
     rows = [table_row(s) for s in summaries]
     paths = [
         write_table(out / f"{prefix}sweep.csv", TABLE_COLUMNS, rows),
         write_json(out / f"{prefix}sweep.json", list(summaries)),
-        vlip_figures.sweep_figure(rows, out / f"{prefix}sweep.png", title=title),
+        style.save(vlip_figures.sweep_figure(rows, title=title), out / f"{prefix}sweep.png"),
     ]
     if summaries and all(s["plant"] != "vlip" for s in summaries):
         feasibility = [feasibility_row(s) for s in summaries]
@@ -250,7 +320,7 @@ def write_sweep(
         paths += [
             write_table(out / f"{name}.csv", FEASIBILITY_COLUMNS, feasibility),
             write_json(out / f"{name}.json", feasibility),
-            hrom_figures.plot_feasibility(feasibility, f_max, out / f"{name}.png"),
+            style.save(hrom_figures.plot_feasibility(feasibility, f_max), out / f"{name}.png"),
         ]
     return paths
 
@@ -265,12 +335,15 @@ def sweep_groups(summaries: Sequence[dict]) -> dict[str, list[dict]]:
     return groups
 
 
-def write_sweeps(summaries: Sequence[dict], out_dir: str | Path, chart: bool = False) -> str:
+def write_sweeps(
+    summaries: Sequence[dict], out_dir: str | Path, chart: bool = False, format: str = "png", dpi: int = DPI
+) -> str:
     """A sweep's files into ``out_dir`` (existing): ``write_sweep`` of its summaries, or where
     they hold several controllers or fan models, of each group of ``sweep_groups`` under its
-    prefix; with ``chart`` (HROM summaries) also ``climb_chart.write_climb``. Returns the report
-    for the terminal: each group's ``format_table``, with ``chart`` the steepest slopes, and how
-    many runs succeeded."""
+    prefix; with ``chart`` (HROM summaries) also ``climb_chart.write_climb``; the figures in
+    ``format`` at ``dpi`` (``write_sweep``). Returns the report for the terminal: each group's
+    ``format_table``, with ``chart`` the steepest slopes, and how many runs succeeded."""
+    FigureFormat(format, dpi)  # a bad format or dpi refused before any file is written
     groups, text, first = sweep_groups(summaries), [], summaries[0]
     controllers = " and ".join(dict.fromkeys(s["controller"] for s in summaries))
     which = f" ({controllers})" if first["plant"] != "vlip" else ""
@@ -279,10 +352,10 @@ def write_sweeps(summaries: Sequence[dict], out_dir: str | Path, chart: bool = F
         name = "" if len(groups) == 1 else prefix
         if name:
             text.append(f"{prefix.rstrip('_')}:")
-        write_sweep(group, out_dir, f"{title}, {prefix.rstrip('_')}" if name else title, name)
+        write_sweep(group, out_dir, f"{title}, {prefix.rstrip('_')}" if name else title, name, format, dpi)
         text.append(format_table([table_row(s) for s in group]))
     if chart:
-        climb_chart.write_climb(summaries, out_dir, title)
+        climb_chart.write_climb(summaries, out_dir, title, format, dpi)
         text.append(
             climb_chart.format_steepest(climb_chart.steepest_rows([climb_chart.cell(s) for s in summaries]))
         )

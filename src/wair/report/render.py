@@ -3,7 +3,8 @@
 The engine draws each frame from the logged pose of the torso (``p_*``, ``roll``, ``pitch``,
 ``yaw``) and the engine's logged joints (``phi_*``, ``gamma_*``, ``l_*`` less ``foot_radius``), on
 the same model (``wair.sim.mujoco_model.mjcf``), at ``FPS`` frames per second of simulated time,
-with a camera beside the slope following the torso. Offscreen rendering needs an OpenGL context
+with a camera beside the slope following the torso, the time and a scale bar (at the torso's
+distance from the camera) on each frame. Offscreen rendering needs an OpenGL context
 without a display: EGL (Mesa's software rasteriser, Debian packages ``libegl1``, ``libegl-mesa0``,
 ``libgl1-mesa-dri``, which ``make sim`` installs when it may), or OSMesa. MuJoCo picks its backend
 once, from ``MUJOCO_GL``, when it is first imported, and a missing backend fails there, so the
@@ -15,6 +16,7 @@ unless set): a machine that cannot draw costs the run one line, never the run
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -95,16 +97,33 @@ def render(out_dir: Path) -> Path:
         -15.0,
     )
     frames = []
+    metres = HEIGHT / (2.0 * camera.distance * math.tan(math.radians(model.vis.global_.fovy) / 2.0))
     with mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
-        for q in rows[::every]:
-            data.qpos[:] = q
+        for k in range(0, len(rows), every):
+            data.qpos[:] = rows[k]
             mujoco.mj_forward(model, data)
-            camera.lookat[:] = q[:3]
+            camera.lookat[:] = rows[k, :3]
             renderer.update_scene(data, camera)
-            frames.append(Image.fromarray(renderer.render()))
+            frames.append(stamp(Image.fromarray(renderer.render()), float(log["t"][k]), metres))
     path = out_dir / NAME
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 / FPS), loop=0)
     return path
+
+
+def stamp(frame, t: float, px_per_m: float, bar: float = 0.2):
+    """``frame`` (a PIL image) with the time ``t`` (s) and a scale bar of ``bar`` m at the torso's
+    distance from the camera (``px_per_m`` pixels a metre there) at its top left, on a light band."""
+    from PIL import ImageDraw
+
+    draw = ImageDraw.Draw(frame)
+    x1 = 8 + bar * px_per_m
+    draw.rectangle([0, 0, max(x1 + 110, 120), 34], fill=(235, 235, 235))
+    draw.text((6, 4), f"t = {t:5.2f} s", fill=(20, 20, 20))
+    draw.line([(8, 24), (x1, 24)], fill=(20, 20, 20), width=2)
+    for x in (8, x1):
+        draw.line([(x, 20), (x, 28)], fill=(20, 20, 20))
+    draw.text((x1 + 6, 24), f"{bar:g} m at the torso", fill=(20, 20, 20), anchor="lm")
+    return frame
 
 
 def render_run(out_dir: str | Path) -> tuple[Path | None, str]:

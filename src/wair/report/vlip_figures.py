@@ -1,5 +1,10 @@
-"""The paper's figures of a run (Figs. 3-8) as PNG files, the climb as an animated GIF, and the
-figure of a sweep across slopes (``sweep_figure``), with the helpers of ``wair.report.figures``.
+"""The paper's figures of a run (Figs. 3-8), the climb as an animated GIF, and the figure of a
+sweep across slopes (``sweep_figure``), with the helpers of ``wair.report.figures``.
+
+Each figure function draws one matplotlib ``Figure`` and returns it; ``write_figures`` saves them
+in the format asked for (``wair.report.figures.FigureFormat``: PNG, SVG or PDF) and writes the
+animation, which is GIF in every format. The figures of another plant's run (the HROM's, MuJoCo's)
+are drawn from its COM and centre of pressure, and their titles name that plant and its controller.
 
 Frames: the log is in the slope frame (x along the slope, y normal to it). The world frame has X
 horizontal and Z up, the slope frame rotated by the slope angle (rad) about the lateral axis:
@@ -10,13 +15,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from .figures import figure, save, step_marks
+from .figures import PNG, FigureFormat, figure, figure_legend, legend, step_marks
 
-#: File names of :func:`write_figures`, in order.
+#: File names of :func:`write_figures`, in order, in the default format (PNG; ``FigureFormat.names``
+#: gives them in another). The animation is GIF in every format.
 FIGURES = (
     "fig3_snapshots.png",
     "fig3_climb.gif",
@@ -26,15 +33,28 @@ FIGURES = (
     "fig7_friction_cone.png",
     "fig8_solver.png",
 )
+ANIMATION = "fig3_climb.gif"
+#: Most frames a second of simulated time in ``ANIMATION``.
+GIF_FPS = 20
 
 _BODY_LENGTH = 0.35  # m, drawn torso along the slope
 _BODY_HEIGHT = 0.12  # m
 _HIP_X = 0.15  # m, hips ahead and behind the COM along the body
 
 
-def _named(title: str, label: str) -> str:
-    """``title`` with the run's ``label`` (e.g. "HROM, hrom-mpc": the plant and controller) after it."""
-    return f"{title} ({label})" if label else title
+def _named(title: str, plant: str, controller: str) -> str:
+    """``title`` with the run's plant and controller after it (e.g. "(HROM, hrom-mpc)"), where the
+    run is not the VLIP's own (a ``controller`` is named)."""
+    return f"{title} ({plant}, {controller})" if controller else title
+
+
+def _climber(scenario, plant: str, controller: str, what: str = "") -> str:
+    """The title of Fig. 3 (``what``: e.g. ", snapshots"): the VLIP climbing or, for another plant's
+    run, that plant with its controller, its COM and COP drawn as the VLIP (a second line)."""
+    climbs = f"climbing a {scenario.slope_deg:g} deg slope{what}"
+    if not controller:
+        return f"{plant} {climbs}"
+    return f"{plant} ({controller} controller) {climbs}\nits COM and COP drawn as the VLIP"
 
 
 def _world(x: np.ndarray, y: np.ndarray, slope: float) -> tuple[np.ndarray, np.ndarray]:
@@ -114,9 +134,11 @@ def _force_scale(log: dict) -> float:
     return 0.35 / biggest  # m per N: the largest force is drawn 0.35 m long
 
 
-def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8, label: str = "") -> Path:
+def fig3_snapshots(log: dict, scenario, params, plant: str = "VLIP", controller: str = "", n_snap: int = 8):
+    """Fig. 3: ``n_snap`` drawings of the robot along the run, the thrust at the COM and the ground
+    reaction at the COP to the scale the legend gives."""
     slope, y0 = scenario.slope, params.vlip_height
-    fig = figure(7.5, 6.0)
+    fig = figure(7.5, 6.6)
     ax = _climb_axes(fig, log, slope, y0)
     scale = _force_scale(log)
     idx = np.linspace(0, len(log["t"]) - 1, n_snap).round().astype(int)
@@ -133,60 +155,57 @@ def fig3_snapshots(log: dict, scenario, params, path: Path, n_snap: int = 8, lab
             (log["F_x"][k], log["F_y"][k]),
         )
         gx, gz = _world(np.array([log["x"][k]]), np.array([-0.07]), slope)  # just inside the ground
-        ax.text(
-            gx[0],
-            gz[0],
-            f"{log['t'][k]:.1f} s",
-            fontsize=7,
-            ha="left",
-            va="top",
-            rotation=scenario.slope_deg,
-            rotation_mode="anchor",
-            color="0.2",
-        )
+        stamp = {"fontsize": 7, "ha": "left", "va": "top", "rotation_mode": "anchor", "color": "0.2"}
+        ax.text(gx[0], gz[0], f"{log['t'][k]:.1f} s", rotation=scenario.slope_deg, **stamp)
     ax.plot([], [], color="tab:red", label=f"thrust F at the COM (0.1 m = {0.1 / scale:.0f} N)")
     ax.plot([], [], color="tab:green", label="ground reaction at the COP")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(_named(f"Fig. 3: VLIP climbing a {scenario.slope_deg:g} deg slope, snapshots", label))
-    return save(fig, path)
+    figure_legend(fig, [ax], ncol=3)
+    ax.set_title("Fig. 3: " + _climber(scenario, plant, controller, ", snapshots"), fontsize=10)
+    return fig
 
 
 def fig3_gif(
-    log: dict, scenario, params, path: Path, frames: int = 50, dpi: int = 60, label: str = ""
+    log: dict, scenario, params, path: Path, plant: str = "VLIP", controller: str = "", frames: int = 50
 ) -> Path:
+    """The climb as a GIF (GIF whatever the figures' format; 360 x 300 pixels) on world axes in
+    metres, with the time, the speed and the forces' scale in each frame: up to ``frames`` frames,
+    at most ``GIF_FPS`` a second of simulated time, played in about real time."""
     from matplotlib.animation import PillowWriter
 
     slope, y0 = scenario.slope, params.vlip_height
     fig = figure(6.0, 5.0, layout=None)  # a fixed layout: no re-layout per frame
-    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.93)
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.9)
     ax = _climb_axes(fig, log, slope, y0)
-    robot = _Robot(ax, slope, y0, scenario.foot_spacing, _force_scale(log), "tab:blue")
-    label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
-    ax.set_title(_named(f"VLIP on a {scenario.slope_deg:g} deg slope", label))
-    duration = float(log["t"][-1] - log["t"][0]) or 1.0
-    fps = max(1, round(frames / duration))  # about real time
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(path), dpi):
-        for k in np.linspace(0, len(log["t"]) - 1, frames).round().astype(int):
+    scale = _force_scale(log)
+    robot = _Robot(ax, slope, y0, scenario.foot_spacing, scale, "tab:blue")
+    stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=8)
+    forces = f"red: thrust, green: ground reaction (0.1 m = {0.1 / scale:.0f} N)"
+    ax.set_title(_climber(scenario, plant, controller), fontsize=9)
+    duration = float(log["t"][-1] - log["t"][0])
+    count = max(2, min(frames, round(duration * GIF_FPS) + 1))
+    writer = PillowWriter(fps=(count - 1) / duration if duration > 0 else GIF_FPS)  # about real time
+    with writer.saving(fig, str(path), 60):
+        for k in np.linspace(0, len(log["t"]) - 1, count).round().astype(int):
             robot.update(
                 log["x"][k],
                 log["x_cop"][k],
                 (log["lambda_x"][k], log["lambda_y"][k]),
                 (log["F_x"][k], log["F_y"][k]),
             )
-            label.set_text(f"t = {log['t'][k]:.2f} s, xdot = {log['xdot'][k]:.2f} m/s")
+            stamp.set_text(f"t = {log['t'][k]:.2f} s, xdot = {log['xdot'][k]:.2f} m/s\n{forces}")
             writer.grab_frame()
     return path
 
 
-def fig4_world_tracking(log: dict, scenario, params, path: Path, label: str = "") -> Path:
+def fig4_world_tracking(log: dict, scenario, params, plant: str = "VLIP", controller: str = ""):
+    """Fig. 4: the COM's position and velocity in the world frame against the reference, and the errors."""
     slope, y0 = scenario.slope, params.vlip_height
     t = log["t"]
     X, Z = _world(log["x"], np.full_like(t, y0), slope)
     Xr, Zr = _world(log["x_ref"], np.full_like(t, y0), slope)
     c, s = math.cos(slope), math.sin(slope)
     Vx, Vz, Vxr, Vzr = log["xdot"] * c, log["xdot"] * s, log["xdot_ref"] * c, log["xdot_ref"] * s
-    fig = figure(9.0, 6.5)
+    fig = figure(11.0, 6.5)
     axs = fig.subplots(2, 2, sharex=True)
     ax = axs[0, 0]
     ax.plot(t, X, label="X")
@@ -213,47 +232,54 @@ def fig4_world_tracking(log: dict, scenario, params, path: Path, label: str = ""
     for ax in axs.flat:
         step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        legend(ax, fontsize=8)
     for ax in axs[1]:
         ax.set_xlabel("time (s)")
-    fig.suptitle(
-        _named(f"Fig. 4: tracking of body position and velocity ({scenario.slope_deg:g} deg slope)", label)
-    )
-    return save(fig, path)
+    title = f"Fig. 4: tracking of body position and velocity ({scenario.slope_deg:g} deg slope)"
+    fig.suptitle(_named(title, plant, controller))
+    return fig
 
 
-def fig5_cop_tracking(log: dict, scenario, params, path: Path, label: str = "") -> Path:
+def fig5_cop_tracking(log: dict, scenario, params, plant: str = "VLIP", controller: str = ""):
+    """Fig. 5: the COM along the slope relative to the COP, against the reference, and the error."""
     t = log["t"]
     xi, xi_ref = log["x"] - log["x_cop"], log["x_ref"] - log["x_cop"]
-    fig = figure(9.0, 5.5)
+    fig = figure(10.5, 5.5)
     axs = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
     ax = axs[0]
     ax.plot(t, xi, label="x_com - x_cop")
     ax.plot(t, xi_ref, "--", alpha=0.7, label="x_ref - x_cop")
     for sgn in (-1, 1):
-        ax.axhline(0.5 * sgn * scenario.stride, color="0.5", lw=0.8, ls=":")
+        ax.axhline(
+            0.5 * sgn * scenario.stride,
+            color="0.5",
+            lw=0.8,
+            ls=":",
+            label="_steps" if sgn < 0 else "steps at +-stride / 2",
+        )
     ax.axhline(0, color="0.3", lw=0.6)
     ax.set_ylabel("COM along the slope, COP frame (m)")
-    ax.legend(fontsize=8, loc="upper right")
+    legend(ax, fontsize=8)
     ax.set_title(
         f"COM relative to the COP (stride {scenario.stride:g} m, steps at +-{0.5 * scenario.stride:g} m)"
     )
     ax = axs[1]
-    ax.plot(t, 1e3 * (xi - xi_ref), color="tab:red")
+    ax.plot(t, 1e3 * (xi - xi_ref), color="tab:red", label="x_com - x_ref")
     ax.set_ylabel("error (mm)")
     ax.set_xlabel("time (s)")
+    legend(ax, fontsize=8)
     for ax in axs:
         step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
-    fig.suptitle(_named("Fig. 5: position tracking in the COP frame", label))
-    return save(fig, path)
+    fig.suptitle(_named("Fig. 5: position tracking in the COP frame", plant, controller))
+    return fig
 
 
-def fig6_forces(log: dict, scenario, params, path: Path, label: str = "") -> Path:
-    """Ground reaction and thrust in the slope frame: with a ``label`` (an HROM run) the log's
+def fig6_forces(log: dict, scenario, params, plant: str = "VLIP", controller: str = ""):
+    """Fig. 6: ground reaction and thrust in the slope frame: for another plant's run the log's
     columns, which under hrom-mpc are the feet's and the fans' totals, not the eq. 10 forces."""
     t = log["t"]
-    fig = figure(9.0, 6.0)
+    fig = figure(10.5, 6.0)
     axs = fig.subplots(2, 1, sharex=True)
     ax = axs[0]
     ax.plot(t, log["lambda_x"], label="lambda_x (tangential)")
@@ -271,20 +297,21 @@ def fig6_forces(log: dict, scenario, params, path: Path, label: str = "") -> Pat
     ax.axhline(cap, color="tab:red", ls=":", lw=1, label=f"4 thrusters x {params.thruster_max_thrust:g} N")
     ax.set_ylabel("thruster force (N)")
     ax.set_xlabel("time (s)")
-    source = "(the log's F_x, F_y)" if label else "from eq. 10"
+    source = "(the log's F_x, F_y)" if controller else "from eq. 10"
     ax.set_title(f"thruster forces {source} ({scenario.slope_deg:g} deg slope)")
     for ax in axs:
         step_marks(ax, scenario.t_step, scenario.duration)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
-    fig.suptitle(_named("Fig. 6: ground reaction and thruster forces", label))
-    return save(fig, path)
+        legend(ax, fontsize=8)
+    fig.suptitle(_named("Fig. 6: ground reaction and thruster forces", plant, controller))
+    return fig
 
 
-def fig7_friction_cone(log: dict, scenario, params, path: Path, label: str = "") -> Path:
+def fig7_friction_cone(log: dict, scenario, params, plant: str = "VLIP", controller: str = ""):
+    """Fig. 7: the ground reaction in its friction cone (coloured by time) and the friction used."""
     t, lx, ly = log["t"], log["lambda_x"], log["lambda_y"]
     mu = scenario.mu
-    fig = figure(10.0, 4.5)
+    fig = figure(10.0, 5.0)
     axs = fig.subplots(1, 2, width_ratios=(1, 1.6))
     ax = axs[0]
     top = float(ly.max()) * 1.1 + 1
@@ -305,7 +332,6 @@ def fig7_friction_cone(log: dict, scenario, params, path: Path, label: str = "")
     ax.set_ylabel("lambda_y (N)")
     ax.set_ylim(0, top)
     ax.set_title(f"forces in the cone, mu = {mu:g}")
-    ax.legend(fontsize=7, loc="upper left")
     ax = axs[1]
     ax.plot(t, np.abs(lx) / ly, label="|lambda_x| / lambda_y")
     ax.axhline(mu, color="tab:red", ls="--", lw=1, label=f"mu = {mu:g}")
@@ -313,30 +339,34 @@ def fig7_friction_cone(log: dict, scenario, params, path: Path, label: str = "")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("friction ratio (-)")
     ax.set_title("friction use over time")
-    ax.legend(fontsize=8, loc="lower right")
     step_marks(ax, scenario.t_step, scenario.duration)
     for ax in axs:
         ax.grid(alpha=0.3)
-    fig.suptitle(_named(f"Fig. 7: friction cone constraint satisfaction (mu = {mu:g})", label))
-    return save(fig, path)
+    figure_legend(fig, axs, ncol=4)
+    fig.suptitle(_named(f"Fig. 7: friction cone constraint satisfaction (mu = {mu:g})", plant, controller))
+    return fig
 
 
-def fig8_solver(log: dict, scenario, params, path: Path, label: str = "") -> Path:
+def fig8_solver(log: dict, scenario, params, plant: str = "VLIP", controller: str = ""):
+    """Fig. 8: the MPC's step time and iterations over the run, and the distribution of step times."""
     t, us, it = log["t"], log["solve_us"], log["iterations"]
-    fig = figure(10.0, 6.0)
+    fig = figure(10.0, 6.4)
     gs = fig.add_gridspec(2, 2, width_ratios=(2.2, 1))
     ax = fig.add_subplot(gs[0, 0])
     ax.semilogy(t, us, lw=0.7)
     relin = log["relinearised"].astype(bool)
-    ax.semilogy(t[relin], us[relin], "o", ms=3, mfc="none", color="tab:red", label="re-linearised step")
+    if relin.all():  # no mark on every point: the legend says so
+        ax.plot([], [], " ", label="every step re-linearised")
+    else:
+        ax.semilogy(t[relin], us[relin], "o", ms=3, mfc="none", color="tab:red", label="re-linearised step")
     med, p99 = float(np.median(us)), float(np.percentile(us, 99))
     ax.axhline(med, color="k", ls="--", lw=0.8, label=f"median {med:.1f} us")
     ax.axhline(p99, color="tab:purple", ls=":", lw=0.8, label=f"p99 {p99:.1f} us")
     ax.set_ylabel("MPC step time (us)")
     ax.set_title(
-        f"whole MPC step (QP update, ProxSuite solve, u_0), horizon {scenario.horizon}, dt {scenario.dt:g} s"
+        f"whole MPC step (QP update, ProxSuite solve, u_0), horizon {scenario.horizon}, dt {scenario.dt:g} s",
+        fontsize=10,
     )
-    ax.legend(fontsize=8, loc="upper right")
     ax2 = fig.add_subplot(gs[1, 0], sharex=ax)
     ax2.step(t, it, where="post", lw=0.8)
     ax2.set_ylabel("ProxSuite iterations (-)")
@@ -357,13 +387,14 @@ def fig8_solver(log: dict, scenario, params, path: Path, label: str = "") -> Pat
         a.grid(alpha=0.3)
     for a in (ax, ax2):
         step_marks(a, scenario.t_step, scenario.duration)
-    fig.suptitle(_named("Fig. 8: solve times and iterations", label))
-    return save(fig, path)
+    figure_legend(fig, [ax], ncol=3)
+    fig.suptitle(_named("Fig. 8: solve times and iterations", plant, controller))
+    return fig
 
 
-_WRITERS = {
+#: The static figures of ``FIGURES`` (default file name -> its drawing function).
+DRAWINGS = {
     "fig3_snapshots.png": fig3_snapshots,
-    "fig3_climb.gif": fig3_gif,
     "fig4_world_tracking.png": fig4_world_tracking,
     "fig5_cop_tracking.png": fig5_cop_tracking,
     "fig6_forces.png": fig6_forces,
@@ -372,30 +403,41 @@ _WRITERS = {
 }
 
 
+def drawings(log: dict, scenario, plant: str = "VLIP", controller: str = "") -> dict[str, Callable]:
+    """The static figures of a run's ``log`` (the columns of ``wair.sim.schema.LOG_COLUMNS``, of
+    any plant): default file name -> a call drawing its ``Figure``. ``plant`` and ``controller``
+    (e.g. "HROM", "hrom-mpc"; no controller: the VLIP's own run) name the run in every title."""
+    params = scenario.husky_params()
+    return {name: partial(draw, log, scenario, params, plant, controller) for name, draw in DRAWINGS.items()}
+
+
 def write_figures(
     log: dict,
     scenario,
     out_dir: str | Path,
     progress: Callable[[int, int], None] | None = None,
-    label: str = "",
+    plant: str = "VLIP",
+    controller: str = "",
+    style: FigureFormat = PNG,
 ) -> list[Path]:
-    """Write ``FIGURES`` of a run's ``log`` (the columns of ``wair.sim.schema.LOG_COLUMNS``, of
-    either plant) and its ``scenario`` into ``out_dir``; their paths. ``label`` (e.g. "HROM,
-    hrom-mpc") names the run in every title."""
-    out_dir = Path(out_dir)
-    params = scenario.husky_params()
+    """Write ``FIGURES`` of a run's ``log`` and ``scenario`` (``drawings``) into ``out_dir`` in
+    ``style``'s format (the animation as GIF); the paths written, in order."""
+    out_dir, draw = Path(out_dir), drawings(log, scenario, plant, controller)
     paths = []
     for i, name in enumerate(FIGURES):
-        paths.append(_WRITERS[name](log, scenario, params, out_dir / name, label=label))
+        if name == ANIMATION:
+            paths.append(fig3_gif(log, scenario, scenario.husky_params(), out_dir / name, plant, controller))
+        else:
+            paths.append(style.save(draw[name](), out_dir / name))
         if progress is not None:
             progress(i + 1, len(FIGURES))
     return paths
 
 
-def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
-    """Thrust needed, tracking error, cone margin and solve time against slope, one line per mu."""
-    path = Path(path)
-    fig = figure(10.0, 7.0)
+def sweep_figure(rows: list[dict], title: str = ""):
+    """Thrust needed, tracking error, cone margin and solve time against slope, one line per mu
+    (rows of ``wair.report.outputs.TABLE_COLUMNS``); the ``Figure``."""
+    fig = figure(13.0, 7.0)
     axs = fig.subplots(2, 2, sharex=True)
     mus = sorted({r["mu"] for r in rows})
     for mu in mus:
@@ -435,8 +477,8 @@ def sweep_figure(rows: list[dict], path: str | Path, title: str = "") -> Path:
     axs[1, 1].set_ylabel("MPC step time (us)")
     for ax in axs.flat:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        legend(ax)
     for ax in axs[1]:
         ax.set_xlabel("slope (deg)")
     fig.suptitle(title or "Sweep over the slope")
-    return save(fig, path)
+    return fig
