@@ -9,7 +9,6 @@ with the same flags into one C timing harness, and reports ns per call (median o
 from __future__ import annotations
 
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -22,7 +21,7 @@ import sympy as sp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from _report import C_CLOCK, write_result  # noqa: E402
+from _report import C_CLOCK, machine, write_result  # noqa: E402
 
 from codegen import sympy_emitter  # noqa: E402
 from models.functions import all_functions  # noqa: E402
@@ -100,7 +99,7 @@ def main() -> None:
         raw_ns = _time_variant(fn, Path(a))
         simp_ns = _time_variant(simplified, Path(b))
     lines = [
-        f"Machine: {platform.machine()}, {os.cpu_count()} cores, {platform.python_version()}",
+        f"Machine: {machine(sp)}.",
         "",
         "| step | result |",
         "| --- | --- |",

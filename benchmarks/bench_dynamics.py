@@ -1,4 +1,5 @@
-"""Dynamics evaluation: M(q), h(q, v) and both, through six implementations side by side.
+"""Dynamics evaluation: M(q), h(q, v) and both, through six implementations side by side; the
+plants' step over one control period, Python RK4 against the generated RK4.
 
 Implementations: the generated C through ``wair.Hrom`` (SymPy and CasADi emitters), the NumPy
 reference ``wair.numeric``, ``sympy.lambdify`` of the same symbolic M and h
@@ -22,6 +23,13 @@ state, which is the kernel plus the extension's per-state pointer arithmetic (ne
 is taken twice: from the N = 100000 batches above (this includes writing 336 B of fresh output
 memory per state, page faults and all), and from cache-resident batches of 1000 states (median
 of 200 calls), which is the closest to the kernel alone.
+
+Plant step: one control period of each plant (the paper's: 10 RK4 steps of 1 ms, inputs
+held) through the Python RK4 over one generated derivative call per stage, as the simulators
+integrated before (``wair.sim.scenario.rk4_step`` / ``rk4_first_order``), and through the
+generated RK4 of ``models.functions.Rk4Step`` as the simulators call it now (``sim/vlip.py``:
+the kernel; ``HromPlant.integrate``), each call timed alone as above; the two give the same bits
+(checked first). The C time per period is that of a batch of ``N_SMALL_BATCH`` states.
 
 Run from the repository root (``make bench``) or anywhere: the root is put on ``sys.path``.
 Writes ``benchmarks/results/dynamics.md``.
@@ -49,6 +57,10 @@ from models.functions import all_functions  # noqa: E402
 from models.hrom import HromEquations  # noqa: E402
 from models.parameters import Params  # noqa: E402
 from wair.dynamics.numeric import NumericHrom  # noqa: E402
+from wair.geometry import rotation_zyx  # noqa: E402
+from wair.kernels import _ext  # noqa: E402
+from wair.sim.plant import HromPlant  # noqa: E402
+from wair.sim.scenario import rk4_first_order, rk4_step  # noqa: E402
 
 N_CALLS = 20_000
 N_WARMUP = 2_000
@@ -59,6 +71,8 @@ N_SMALL_BATCH = 1_000
 N_SMALL_RUNS = 200
 ROWS = ("mass_matrix", "bias", "M+h")
 REFERENCE = "wair sympy"
+N_PERIOD_CALLS = {"Python RK4": 3_000, "generated RK4": 20_000}
+SUBSTEPS, PLANT_DT = 10, 1e-3  # one control period of the paper's scenario
 
 
 def random_states(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -290,6 +304,224 @@ def kernel_table(results: dict, impls: dict, q: np.ndarray, v: np.ndarray) -> li
     return lines
 
 
+# ----------------------------------------------------------------- vectorised batches, out=
+
+#: The M and h functions of ``ROWS`` by their generated names.
+KERNELS = {"mass_matrix": "mass_matrix", "bias": "bias", "M+h": "mass_matrix_and_bias"}
+BATCH_RUNS = {N_SMALL_BATCH: 1000, N_BATCH: 50}
+ROUND = 10
+
+
+def batch_paths(row: str, emitter: str, q: np.ndarray, v: np.ndarray, p: np.ndarray) -> dict:
+    """The three batch paths of one function on (q, v): vectorised into reused buffers, vectorised
+    into fresh ones, and the loop of one-state kernels (the batch before vectorisation)."""
+    name = KERNELS[row]
+    vec, loop = _ext.kernel(name, emitter), _ext.kernel(name, emitter, name, False)
+    args = (q, p) if row == "mass_matrix" else (q, v, p)
+    out = vec(*args)
+    pairs = zip(*(r if isinstance(r, tuple) else (r,) for r in (out, loop(*args))), strict=True)
+    if not all(np.array_equal(a, b) for a, b in pairs):
+        raise AssertionError(f"{row} ({emitter}): the vectorised batch differs from the loop")
+    return {
+        "vectorised, out=": lambda: vec(*args, out=out),
+        "vectorised, fresh output": lambda: vec(*args),
+        "loop of one-state calls (before)": lambda: loop(*args),
+    }
+
+
+def batch_table(q: np.ndarray, v: np.ndarray, p: np.ndarray) -> list[str]:
+    """Per function, emitter and batch size: ns/state (median and p99 of the runs), states/s and the
+    ratio to the loop. The paths take turns by rounds of ``ROUND`` runs (the machine is shared:
+    noise hits all; a round keeps a path's own buffers in cache, as a caller's loop would)."""
+    lines = [
+        "| function | emitter | N | path | median ns/state | p99 ns/state | states/s | ratio to the loop |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: |",
+    ]
+    for row in ROWS:
+        for emitter in ("sympy", "casadi"):
+            for n, runs in BATCH_RUNS.items():
+                paths = batch_paths(row, emitter, q[:n], v[:n], p)
+                ns: dict[str, list[float]] = {path: [] for path in paths}
+                for _ in range(runs // ROUND):
+                    for path, fn in paths.items():
+                        fn()  # the round's warm-up
+                        for _ in range(ROUND):
+                            t0 = time.perf_counter_ns()
+                            fn()
+                            ns[path].append((time.perf_counter_ns() - t0) / n)
+                ref = np.median(ns["loop of one-state calls (before)"])
+                for path, t in ns.items():
+                    med, p99 = np.median(t), np.percentile(t, 99)
+                    cells = f"{med:.1f} | {p99:.1f} | {1e9 / med:.3g} | {med / ref:.2f}"
+                    lines.append(f"| {row} | {emitter} | {n} | {path} | {cells} |")
+    return lines
+
+
+def one_state_out_table(q_one: np.ndarray, v_one: np.ndarray, overhead: float) -> list[str]:
+    """The one-state API calls of ``wair.Hrom`` (SymPy) with fresh results and with ``out=``."""
+    h = wair.Hrom()
+    m, b = np.empty((6, 6)), np.empty(6)
+    calls = {
+        "mass_matrix": (lambda q, v: h.mass_matrix(q), lambda q, v: h.mass_matrix(q, out=m)),
+        "bias": (lambda q, v: h.bias(q, v), lambda q, v: h.bias(q, v, out=b)),
+        "M+h": (
+            lambda q, v: h.mass_matrix_and_bias(q, v),
+            lambda q, v: h.mass_matrix_and_bias(q, v, out=(m, b)),
+        ),
+    }
+    inputs = list(zip(q_one, v_one, strict=True))
+    lines = [
+        "| function | fresh median ns | fresh p99 ns | out= median ns | out= p99 ns |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    for row, (fresh, into) in calls.items():
+        cells = []
+        for fn in (fresh, into):
+            ns = time_calls(fn, inputs) - overhead
+            cells += [f"{np.median(ns):.0f}", f"{np.percentile(ns, 99):.0f}"]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    return lines
+
+
+# ------------------------------------------------------------------------------ plant step
+
+
+def python_vlip_period(p: np.ndarray):
+    """The VLIP loop's plant before: RK4 on floats, one generated eq. 12 call per stage."""
+    f, state, u, cop = (
+        _ext.kernel("vlip_com_accel", "sympy"),
+        np.empty(2),
+        np.array([8.0, 60.0]),
+        np.array([0.1]),
+    )
+
+    def accel(x: float, xdot: float) -> float:
+        state[0], state[1] = x, xdot
+        return f(state, u, cop, p).item()
+
+    return lambda x: rk4_step(accel, x[0], x[1], PLANT_DT, SUBSTEPS)
+
+
+def generated_vlip_period(p: np.ndarray):
+    """The VLIP loop's plant now: one call of the generated RK4."""
+    step, u, cop = _ext.kernel("vlip_com_accel_rk4", "sympy"), np.array([8.0, 60.0]), np.array([0.1])
+    h, n, state = np.array([PLANT_DT]), np.array([float(SUBSTEPS)]), np.empty(2)
+
+    def period(x):
+        state[0], state[1] = x
+        return step(state, u, cop, h, n, p).tolist()
+
+    return period, lambda xs: step(xs, u, cop, h, n, p)
+
+
+def python_hrom_period(plant: HromPlant, frame: str, thrust, lam, feet):
+    """``HromPlant.integrate`` before (stance FR, HL, no push): RK4 in Python and NumPy around one
+    generated derivative call per stage."""
+    model, par = plant.model, plant.model.parameter_vector
+    if frame == "fan":
+        xdot, u, footholds = (
+            model.kernel("foothold_state_derivative"),
+            np.concatenate([lam, thrust]),
+            feet.ravel(),
+        )
+        return lambda x: rk4_first_order(
+            lambda s: xdot(s, u, footholds, par), np.array(x), PLANT_DT, SUBSTEPS
+        )
+    fdyn = model.kernel("foothold_dynamics")
+
+    def period(x):
+        footholds, rot = np.array(feet, dtype=float).reshape(4, 3), plant.chart_rotation(x)
+        for i in (1, 2):
+            footholds[i] = x[:3] + rot @ (
+                np.array(model.params.hip_offsets[i]) - [0.0, 0.0, plant.params.vlip_height]
+            )
+        footholds = footholds.ravel()
+        accel = lambda q, v: fdyn(q, v, thrust, footholds, lam, par)  # noqa: E731
+        q, v = rk4_step(accel, np.array(x[:6]), np.array(x[6:]), PLANT_DT, SUBSTEPS)
+        return np.concatenate([q, v])
+
+    return period
+
+
+def time_period(fn, states: list, n_calls: int) -> np.ndarray:
+    """us per call of ``fn(state)``, each timed alone, cycling through ``states``, after warm-up."""
+    clock, n = time.perf_counter_ns, len(states)
+    for k in range(min(n_calls, 500)):
+        fn(states[k % n])
+    out = np.empty(n_calls)
+    for k in range(n_calls):
+        x = states[k % n]
+        t0 = clock()
+        fn(x)
+        out[k] = clock() - t0
+    return out / 1e3
+
+
+def generated_hrom_period(plant: HromPlant, frame: str, thrust, lam, feet):
+    """``HromPlant.integrate`` now (stance FR, HL, no push), and its kernel on a batch of states."""
+    kernel, par = (plant._fan_step if frame == "fan" else plant._world_step), plant.model.parameter_vector
+    held = (np.concatenate([lam, thrust]), feet.ravel()) if frame == "fan" else (thrust, feet.ravel(), lam)
+    rk4 = (np.full(3, -0.0), np.array([PLANT_DT]), np.array([float(SUBSTEPS)]), par)
+
+    def period(x):
+        return plant.integrate(x, thrust, lam, feet, (0, 3), PLANT_DT, SUBSTEPS, frame)
+
+    return period, lambda xs: kernel(xs, *held, *rk4)
+
+
+def plant_step_row(name: str, paths: tuple, states: list, overhead_ns: float) -> list[str]:
+    """Rows of one plant: the Python RK4, the generated RK4 and the C alone, after checking that
+    the two give the same bits."""
+    old, new, batch = paths
+    for x in states[:20]:  # a wrong benchmark is worse than none
+        if not np.array_equal(np.ravel(old(x)), np.ravel(new(x))):
+            raise AssertionError(f"{name}: the generated RK4 differs from the Python RK4")
+    times = {path: time_period(fn, states, N_PERIOD_CALLS[path]) - overhead_ns / 1e3 for path, fn in
+             (("Python RK4", old), ("generated RK4", new))}  # fmt: skip
+    xs = np.array(states[:N_SMALL_BATCH])
+    c_us = time_batch(lambda a, _: batch(a), xs, None, N_SMALL_RUNS) / len(xs) * 1e6
+    ref = np.median(times["Python RK4"])
+    lines = []
+    for path, us in times.items():
+        med = np.median(us)
+        lines.append(f"| {name} | {path} | {med:.2f} | {np.percentile(us, 99):.2f} | {med / ref:.3f} |")
+    lines.append(
+        f"| {name} | generated RK4, C alone (batch of {len(xs)}) | {c_us:.2f} | | {c_us / ref:.3f} |"
+    )
+    return lines
+
+
+def plant_step_table(params: wair.HuskyParams, rng: np.random.Generator) -> list[str]:
+    """The plant step section's table: per plant, the two paths and the C time per period."""
+    p = params.vector()
+    slope = np.radians(40.0)
+    plant, r_ws = HromPlant(params, slope), rotation_zyx([0.0, -slope, 0.0])
+    feet = (r_ws @ (params.hip_offsets - [0, 0, params.vlip_height]).T).T
+    lam = np.zeros(12)
+    lam[[0, 1, 2, 9, 10, 11]] = [3.0, 0.0, 25.0, 3.0, 0.0, 25.0]
+    thrust = np.tile([0.0, 0.0, 6.0], 4)
+    vlip_states = [rng.normal(0, [0.5, 0.3]) for _ in range(N_STATES)]
+    hrom_states = [
+        plant.state(
+            r_ws @ [0, 0, 0.4], r_ws @ rotation_zyx(rng.normal(0, 0.05, 3)), *rng.normal(0, 0.2, (2, 3))
+        )
+        for _ in range(N_STATES)
+    ]
+    overhead = float(np.median(time_period(lambda x: None, [None], N_CALLS))) * 1e3
+    lines = [
+        "| plant | path | median us/period | p99 us/period | median ratio to the Python RK4 |",
+        "| --- | --- | ---: | ---: | ---: |",
+        *plant_step_row("VLIP", (python_vlip_period(p), *generated_vlip_period(p)), vlip_states, overhead),
+    ]
+    for frame in ("fan", "world"):
+        paths = (
+            python_hrom_period(plant, frame, thrust, lam, feet),
+            *generated_hrom_period(plant, frame, thrust, lam, feet),
+        )
+        lines += plant_step_row(f"HROM, {frame} frame", paths, hrom_states, overhead)
+    return lines
+
+
 def main() -> None:
     t_start = time.perf_counter()
     rng = np.random.default_rng(0)
@@ -311,8 +543,11 @@ def main() -> None:
     }
     setup_s = time.perf_counter() - t0
     check_agreement(impls, q_one[0], v_one[0])
+    plant_lines = plant_step_table(params, rng)
+    batch_lines = batch_table(q_batch, v_batch, p)
 
     overhead = np.median(time_calls(lambda a, b: None, [(q_one[0], v_one[0])]))
+    out_lines = one_state_out_table(q_one, v_one, overhead)
     results: dict[tuple[str, str], dict] = {}
     for name, impl in impls.items():
         inputs = [impl["args"](q, v) for q, v in zip(q_one, v_one, strict=True)]
@@ -339,21 +574,53 @@ def main() -> None:
         "",
         *main_table(results, list(impls)),
         "",
-        "Bare C kernel time, derived from the batch throughput as 1e9 / (states/s), in ns/state (the C "
-        f"loop of the extension adds only pointer arithmetic per state): from the N = {N_BATCH} batches "
-        "above (this includes writing fresh output memory, page faults and all), and from "
-        f"cache-resident batches of {N_SMALL_BATCH} states (median of {N_SMALL_RUNS} calls), the "
-        "closest to the kernel alone.",
+        "C time per state of the wair batches (vectorised across states, next section), derived from "
+        "the batch throughput as 1e9 / (states/s), in ns/state: from the N = "
+        f"{N_BATCH} batches above (this includes writing fresh output memory, page faults and all), "
+        f"and from cache-resident batches of {N_SMALL_BATCH} states (median of {N_SMALL_RUNS} calls), "
+        "the closest to the kernel alone; both with the extension's checks of inputs and results.",
         "",
         *kernel_table(results, impls, q_batch, v_batch),
         "",
         "Notes: one-state wair calls are dominated by the Python/extension boundary (argument checks "
-        "and array allocation), not by the kernel. `sympy.lambdify` one-state calls use the `math` "
+        "and array allocation: a NumPy array costs ~150 ns on this machine), not by the kernel. "
+        "`sympy.lambdify` one-state calls use the `math` "
         "module on Python floats, its batch the `numpy` module. CasADi Function calls include the "
         "NumPy <-> DM conversion and are evaluated by CasADi's SX virtual machine (interpreted, "
         "not compiled C). Pinocchio times exclude symmetrising crba's upper triangle and "
         "the permutation of the inputs to its [yaw, pitch, roll] order. Other processes on the "
         "machine add noise, mostly to the p99 column.",
+        "",
+        "## Vectorised batches and out=",
+        "",
+        "The batches of M, h and both run vectorised across states (`codegen/program.py`: blocks of 16 "
+        "states in arrays of lanes, sin and cos by the vectorisable `wair_sympy_sincos` for SymPy, the C "
+        "library's, lane by lane, for CasADi; the same bits as the one-state kernel, checked first). "
+        f"Each path timed alone per call, the three paths taking turns by rounds of {ROUND} runs (after one "
+        f"of warm-up), {BATCH_RUNS[N_SMALL_BATCH]} runs at N = {N_SMALL_BATCH} (cache-resident), "
+        f"{BATCH_RUNS[N_BATCH]} at N = {N_BATCH} (336 B of output a state for M+h: 34 MB, written "
+        "to memory); the output checks of the extension (finite inputs and results) included. The "
+        "loop of one-state calls is the batch before vectorisation, with today's one-state kernels.",
+        "",
+        *batch_lines,
+        "",
+        "One state through the API (`wair.Hrom`, SymPy), fresh result against `out=` (reused "
+        "buffers), timed as in the first table (empty-call overhead subtracted):",
+        "",
+        *out_lines,
+        "",
+        "## Plant step",
+        "",
+        f"One control period of each plant, {SUBSTEPS} RK4 steps of {PLANT_DT * 1e3:g} ms with the inputs "
+        "held (the paper's), timed alone per call as above (empty-call overhead subtracted), over "
+        f"{N_STATES} random states: the Python RK4 over one generated derivative call per stage (how "
+        "the simulators integrated before) against the generated RK4 (`vlip_com_accel_rk4` called as "
+        "`sim/vlip.py` does; `HromPlant.integrate`, on a 40 deg slope, stance FR and HL, fan thrusts or "
+        "world thruster forces, no push). The two give the same bits (checked on 20 states first). "
+        f"C alone: a batch of {N_SMALL_BATCH} states in one kernel call, per state (median of "
+        f"{N_SMALL_RUNS} calls).",
+        "",
+        *plant_lines,
         "",
         f"Setup (symbolic model, lambdify, CasADi SX) {setup_s:.1f} s; whole run "
         f"{time.perf_counter() - t_start:.0f} s.",

@@ -8,12 +8,15 @@ signature as the SymPy emitter.
 
 from __future__ import annotations
 
+import math
+
 import casadi as cs
 import sympy as sp
 
-from models.functions import Function
+from models.functions import Function, Rk4Step
 
-from .common import banner, header, prototype
+from .common import banner, header, prototype, rk4_helpers, rk4_ops, rk4_source
+from .program import CLONES, Program, Statement, batch_source
 
 PREFIX = "wair_casadi"
 IMPL = f"{PREFIX}_impl"
@@ -88,6 +91,55 @@ def _casadi_function(fn: Function) -> cs.Function:
     )
 
 
+#: CasADi's operations as its C generator writes them (operands in ``instruction_input`` order):
+#: the same operations give the same bits.
+_OPS = {
+    cs.OP_ASSIGN: "{0}", cs.OP_ADD: "({0}+{1})", cs.OP_SUB: "({0}-{1})", cs.OP_MUL: "({0}*{1})",
+    cs.OP_DIV: "({0}/{1})", cs.OP_NEG: "(-{0})", cs.OP_TWICE: "(2.*{0})", cs.OP_SQ: "({0}*{0})",
+    cs.OP_INV: "(1./{0})", cs.OP_SQRT: "sqrt({0})", cs.OP_LE: "({0}<={1})", cs.OP_LT: "({0}<{1})",
+    cs.OP_NOT: "(!{0})", cs.OP_IF_ELSE_ZERO: "({0}?{1}:0)", cs.OP_FABS: "fabs({0})",
+}  # fmt: skip
+#: Operations that are calls of the C library, lane by lane in a batch.
+_CALLS = {
+    cs.OP_SIN: "sin({0})", cs.OP_COS: "cos({0})", cs.OP_TAN: "tan({0})", cs.OP_EXP: "exp({0})",
+    cs.OP_LOG: "log({0})", cs.OP_ASIN: "asin({0})", cs.OP_ATAN2: "atan2({0},{1})",
+    cs.OP_CONSTPOW: "pow({0},{1})", cs.OP_POW: "pow({0},{1})",
+}  # fmt: skip
+
+
+def _program(fn: Function, f: cs.Function) -> Program:
+    """CasADi's algorithm of ``f`` (``fn`` converted) as a ``Program``, one statement a work entry
+    written, named afresh each time (CasADi reuses them)."""
+    work: dict[int, str] = {}  # work entry -> the name or text holding its value
+    names: set[str] = set()  # names of statements and entries of inputs, not of p
+    statements = []
+    for k in range(f.n_instructions()):
+        op, ins, outs = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+        if op == cs.OP_INPUT:
+            a = fn.inputs[ins[0]]
+            work[outs[0]] = f"{a.name}[{ins[1]}]"
+            if a is not fn.inputs[-1]:
+                names.add(work[outs[0]])
+        elif op == cs.OP_CONST:
+            value = float(f.instruction_constant(k))
+            assert math.isfinite(value), value
+            text = repr(value) if ("." in repr(value) or "e" in repr(value)) else f"{value!r}.0"
+            work[outs[0]] = f"({text})"
+        elif op == cs.OP_OUTPUT:
+            o = fn.outputs[outs[0]]
+            args = (work[ins[0]],) if work[ins[0]] in names else ()
+            statements.append(Statement((f"{o.name}[{outs[1]}]",), "out", work[ins[0]], args))
+        else:
+            operands = [work[i] for i in ins]
+            target = f"a{len(statements)}"
+            kind, template = ("call", _CALLS[op]) if op in _CALLS else ("expr", _OPS[op])
+            args = tuple(sorted({x for x in operands if x in names}))
+            statements.append(Statement((target,), kind, template.format(*operands), args))
+            work[outs[0]] = target
+            names.add(target)
+    return Program(fn, tuple(statements))
+
+
 def _adapter(fn: Function, f: cs.Function) -> str:
     """Flat-signature wrapper around CasADi's ``(arg, res, iw, w, mem)`` entry point."""
     n_arg, n_res, n_iw, n_w = f.sz_arg(), f.sz_res(), f.sz_iw(), f.sz_w()
@@ -104,14 +156,18 @@ def _adapter(fn: Function, f: cs.Function) -> str:
 
 
 def emit(
-    functions: tuple[Function, ...], source_hash: str, workdir: str
+    functions: tuple[Function | Rk4Step, ...], source_hash: str, workdir: str
 ) -> tuple[dict[str, str], dict[str, int]]:
-    """C sources and headers for every function; returns ``({file: text}, {function: ops})``."""
+    """C sources and headers for every function; returns ``({file: text}, {function: ops})`` (an
+    ``Rk4Step``'s ops are those of one RK4 step, CasADi's instructions for the derivative). The
+    ``Rk4Step`` loops go in the adapter file, around the adapters."""
     gen = cs.CodeGenerator(
         f"{IMPL}.c", {"with_header": True, "casadi_real": "double", "casadi_int": "long long int"}
     )
+    exprs = [fn for fn in functions if isinstance(fn, Function)]
+    steps = [fn for fn in functions if isinstance(fn, Rk4Step)]
     cfuns, ops = [], {}
-    for fn in functions:
+    for fn in exprs:
         f = _casadi_function(fn)
         gen.add(f)
         cfuns.append(f)
@@ -120,12 +176,21 @@ def emit(
     top = banner("casadi", source_hash)
     with open(f"{workdir}/{IMPL}.c") as fc, open(f"{workdir}/{IMPL}.h") as fh:
         impl_c, impl_h = fc.read(), fh.read()
-    adapter = [top, f'#include "{IMPL}.h"\n#include "{PREFIX}.h"\n']
-    adapter += ["\n" + _adapter(fn, f) for fn, f in zip(functions, cfuns)]
+    adapter = [top, f'#include <math.h>\n#include "{IMPL}.h"\n#include "{PREFIX}.h"\n']
+    adapter += ["\n" + _adapter(fn, f) for fn, f in zip(exprs, cfuns, strict=True)]
+    batch = [top, f'#include <math.h>\n#include <stdint.h>\n#include <string.h>\n#include "{PREFIX}.h"\n']
+    batch.append(CLONES.format(macro=f"{PREFIX.upper()}_CLONES"))
+    batch += ["\n" + batch_source(PREFIX, _program(fn, f)) for fn, f in zip(exprs, cfuns) if fn.vectorised]
+    if steps:
+        adapter.append(rk4_helpers(PREFIX))
+    for step in steps:
+        ops[step.name] = rk4_ops(step, ops[step.derivative.name])
+        adapter.append(rk4_source(PREFIX, step, ops[step.name]))
     files = {
         f"casadi/{IMPL}.c": top + impl_c,
         f"casadi/{IMPL}.h": top + impl_h,
         f"casadi/{PREFIX}.c": "".join(adapter),
+        f"casadi/{PREFIX}_batch.c": "".join(batch),
         f"casadi/{PREFIX}.h": header(PREFIX, functions, "casadi", source_hash),
     }
     return files, ops

@@ -2,11 +2,13 @@
 
 Every emitter emits each function with the same name and the same flat C signature,
 ``void <prefix>_<name>(const double *in_1, ..., double *out_1, ...)``, arguments in the order
-listed here. Matrices are flattened row-major.
+listed here. Matrices are flattened row-major. The plants' integrators (``Rk4Step``) have the
+same flat arguments and return an int status: C loops around the emitter's own derivative.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cache
 
@@ -18,14 +20,25 @@ from .linearisation import HromLinearisation
 from .parameters import Params
 from .vlip import VlipEquations
 
+#: What an input holds, in the order of the C enumeration of the registry: finite numbers; a time
+#: step, > 0 (s); a number of steps, a whole number from 1 to ``MAX_SUBSTEPS``.
+KINDS = ("real", "step", "count")
+#: Most RK4 steps one call of an ``Rk4Step`` takes (a whole second at 1 MHz).
+MAX_SUBSTEPS = 1_000_000
+
 
 @dataclass(frozen=True)
 class Argument:
-    """A flat input array: its symbols in memory order, and a line of documentation."""
+    """A flat input array: its symbols in memory order, a line of documentation, and its kind
+    (``KINDS``), which the runtime checks before calling the C."""
 
     name: str
     symbols: tuple[sp.Symbol, ...]
     doc: str
+    kind: str = "real"
+
+    def __post_init__(self) -> None:
+        assert self.kind in KINDS, self.kind
 
     @property
     def size(self) -> int:
@@ -34,7 +47,8 @@ class Argument:
 
 @dataclass(frozen=True)
 class Output:
-    """A flat output array of the given shape, row-major, and a line of documentation."""
+    """A flat output array of the given shape, row-major, and a line of documentation; ``exprs``
+    are its entries, except for an ``Rk4Step``'s state, computed by a loop (``exprs`` empty)."""
 
     name: str
     shape: tuple[int, ...]
@@ -43,7 +57,20 @@ class Output:
 
     @property
     def size(self) -> int:
-        return len(self.exprs)
+        return math.prod(self.shape)
+
+
+#: The functions whose batches are also emitted vectorised across states (``codegen.program``):
+#: those evaluated over many states at once (the dynamics terms, the kinematics, the VLIP). The
+#: batches of the others loop over the one-state function: vectorising them all would add ~30 s
+#: of compilation to every build for batches that nothing makes.
+VECTORISED = frozenset(
+    {
+        "mass_matrix", "coriolis", "gravity", "bias", "mass_matrix_and_bias", "foot_positions",
+        "thruster_positions", "leg_states_from_footholds", "vlip_com_accel", "vlip_state_derivative",
+        "vlip_thrust", "vlip_linearise",
+    }
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -55,9 +82,77 @@ class Function:
     inputs: tuple[Argument, ...]
     outputs: tuple[Output, ...]
 
+    @property
+    def vectorised(self) -> bool:
+        """Whether its batch is also emitted vectorised across states (``VECTORISED``)."""
+        return self.name in VECTORISED
 
-def _arg(name: str, symbols: sp.Matrix | list, doc: str) -> Argument:
-    return Argument(name, tuple(symbols), doc)
+
+@dataclass(frozen=True)
+class Rk4Step:
+    """A plant over one control period: ``n_steps`` classical RK4 steps of ``dt`` (s) of the ODE
+    that the generated ``derivative`` gives, every other input held; C looping around the
+    emitter's own ``derivative`` (so that the two emitters stay checked against each other).
+
+    The state x (n) enters the derivative through its first arguments, named in ``state``
+    (consecutive slices of x). First order: the derivative returns xdot (n). Second order, x =
+    [q, v] in halves: it returns vdot, and qdot = v. With ``push`` (the offset of pddot_B in
+    xdot), an input ``force`` (3, N, world, at the COM) adds force / ``mass`` to pddot_B at every
+    stage (p_B is the COM and M's position block m I). The arithmetic is that of
+    ``wair.sim.scenario.rk4_step`` (on [q, v]) and ``rk4_first_order``, operation for operation.
+
+    Inputs: x, the derivative's held arguments but p (in its order), [force], dt, n_steps, p;
+    output x_next (n). The C returns 0; or k >= 1 when a stage state, a stage derivative or the
+    state after RK4 step k is not finite (x_next then holds no result); or -1 for a ``dt`` or
+    ``n_steps`` out of range (``Argument.kind``).
+    """
+
+    name: str
+    doc: str
+    derivative: Function
+    state: tuple[str, ...]
+    state_doc: str
+    second_order: bool
+    push: int | None = None
+    mass: sp.Symbol | None = None
+
+    def __post_init__(self) -> None:
+        names = [a.name for a in self.derivative.inputs]
+        assert names[: len(self.state)] == list(self.state) and names[-1] == "p"
+        (rate,) = self.derivative.outputs
+        assert rate.size == (self.size // 2 if self.second_order else self.size)
+        assert (self.push is None) == (self.mass is None)
+
+    @property
+    def size(self) -> int:
+        """n, the number of states."""
+        return sum(a.size for a in self.derivative.inputs[: len(self.state)])
+
+    @property
+    def held(self) -> tuple[Argument, ...]:
+        """The derivative's arguments that are neither the state nor p, held over the call."""
+        return self.derivative.inputs[len(self.state) : -1]
+
+    @property
+    def inputs(self) -> tuple[Argument, ...]:
+        d = self.derivative.inputs
+        x = Argument("x", tuple(s for a in d[: len(self.state)] for s in a.symbols), self.state_doc)
+        force = (
+            ()
+            if self.push is None
+            else (_arg("force", sp.symbols("F0:3"), "held force at the COM (N, world): a push"),)
+        )
+        dt = _arg("dt", [sp.Symbol("dt")], "RK4 step (s), > 0", "step")
+        n_steps = _arg("n_steps", [sp.Symbol("n_steps")], f"RK4 steps, 1 to {MAX_SUBSTEPS}", "count")
+        return (x, *self.held, *force, dt, n_steps, d[-1])
+
+    @property
+    def outputs(self) -> tuple[Output, ...]:
+        return (Output("x_next", (self.size,), (), "the state after n_steps steps of dt, same layout"),)
+
+
+def _arg(name: str, symbols: sp.Matrix | list, doc: str, kind: str = "real") -> Argument:
+    return Argument(name, tuple(symbols), doc, kind)
 
 
 def _out(name: str, value: sp.Matrix | sp.Expr, doc: str, shape: tuple[int, ...] | None = None) -> Output:
@@ -146,9 +241,46 @@ def _fan_functions(h: HromEquations, q: Argument, p: Argument) -> tuple[Function
     )
 
 
+def _plant_steps(functions: tuple[Function, ...], P: Params) -> tuple[Rk4Step, ...]:
+    """The plants over a control period, each around the derivative its Python loop called."""
+    by_name = {f.name: f for f in functions}
+    state = "[q (6), v (6)]: p_B (m, world), roll, pitch, yaw (rad), their rates"
+    return (
+        Rk4Step(
+            "vlip_com_accel_rk4",
+            "The VLIP plant: RK4 of eq. 12 (vlip_com_accel) with u and x_cop held.",
+            by_name["vlip_com_accel"],
+            ("x",),
+            "[x_com (m), xdot_com (m/s)], slope frame",
+            second_order=True,
+        ),
+        Rk4Step(
+            "foothold_state_derivative_rk4",
+            "The HROM plant with body-fixed fans: RK4 of foothold_state_derivative, u held, a push.",
+            by_name["foothold_state_derivative"],
+            ("x",),
+            state,
+            second_order=False,
+            push=6,
+            mass=P.mass,
+        ),
+        Rk4Step(
+            "foothold_dynamics_rk4",
+            "The HROM plant with world thruster forces: RK4 of foothold_dynamics, inputs held, a push.",
+            by_name["foothold_dynamics"],
+            ("q", "v"),
+            state,
+            second_order=True,
+            push=6,
+            mass=P.mass,
+        ),
+    )
+
+
 @cache
-def all_functions() -> tuple[Function, ...]:
-    """Every function of the HROM and the VLIP, in the order they are emitted."""
+def all_functions() -> tuple[Function | Rk4Step, ...]:
+    """Every function of the HROM and the VLIP, then the plants' integrators, in the order they
+    are emitted."""
     P = Params()
     h, v = HromEquations(P), VlipEquations(P)
     p = _arg("p", P.vector, "parameters, layout below")
@@ -164,7 +296,7 @@ def all_functions() -> tuple[Function, ...]:
     xs = _arg("x", v.x, "[x_com (m), xdot_com (m/s)], slope frame")
     us = _arg("u", v.u, "[lambda_x, lambda_y] ground reaction force (N), slope frame, signs of eq. 10")
     cop = _arg("x_cop", [v.x_cop], "centre of pressure along the slope (m)")
-    return (
+    functions = (
         Function(
             "mass_matrix",
             "HROM mass matrix M(q), eqs. 7-8.",
@@ -295,3 +427,4 @@ def all_functions() -> tuple[Function, ...]:
             (_out("A", a, "2x2"), _out("B", b, "2x2"), _out("c", c, "2")),
         ),
     )
+    return functions + _plant_steps(functions, P)

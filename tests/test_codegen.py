@@ -137,13 +137,20 @@ def test_generated_c_compiles_and_links_alone(compiler: str, c_objects: list[str
 
 
 def _random_args(kernel: _ext.Kernel, rng: np.random.Generator, batch: int | None) -> list[np.ndarray]:
+    """Random inputs of their kinds: numbers in [-1.2, 1.2], time steps in [0.5, 1.5] ms, counts 1-3."""
     args = []
-    for name, size in kernel.signature["inputs"]:
+    signature = kernel.signature
+    for (name, size), kind in zip(signature["inputs"], signature["input_kinds"], strict=True):
         if name == "p":
             args.append(wair.HuskyParams().vector())
             continue
         shape = (size,) if batch is None else (batch, size)
-        value = rng.uniform(-1.2, 1.2, shape)
+        if kind == "step":
+            value = rng.uniform(0.5e-3, 1.5e-3, shape)
+        elif kind == "count":
+            value = rng.integers(1, 4, shape).astype(float)
+        else:
+            value = rng.uniform(-1.2, 1.2, shape)
         args.append(value[..., 0] if size == 1 and batch is not None else value)
     return args
 

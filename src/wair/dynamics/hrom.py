@@ -5,7 +5,14 @@ v = qdot, q_d = [q, q_L] with q_L = [phi_i, gamma_i (rad), l_i (m)] for legs FR,
 Forces are in the world frame, except fan thrusts ``t_fan`` (12, N): fan i's thrust vector in its
 own frame F_i (z along its body-fixed axis ``thruster_axes[i]``, x and y from the rotation taking
 body z to it, ``models/fans.py``), so that [0, 0, T] is a thrust T along the axis. Every method
-takes one state, shape (n,), or a batch, (N, n).
+takes one state, shape (n,), or a batch, (N, n). The batches of the dynamics terms, the kinematics
+and the VLIP run vectorised across states (``models.functions.VECTORISED``), the others loop.
+
+``out``: the dynamics terms (``mass_matrix``, ``coriolis``, ``gravity``, ``bias``,
+``mass_matrix_and_bias``) write their result into ``out`` if given (for a reused buffer, no
+allocation): an array of the result's shape (a tuple of two for ``mass_matrix_and_bias``),
+float64, C-contiguous, writeable and overlapping no input, else ValueError naming ``out``; it is
+returned. After an error its contents are unspecified.
 
 The body on footholds with fan thrusts, for a controller: x = [q, v] (12), u = [lam (12, N,
 world), t_fan (12)], footholds ``feet`` (12, m, world); ``foothold_state_derivative`` is
@@ -79,25 +86,28 @@ class Hrom(Compiled):
         self._linearise = k("linearise", "foothold_linearise")
         self._discretise = k("discretise", "foothold_linearise")
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q), 6x6 (eqs. 7-8): kg on the position block, kg m^2 on the angle block."""
-        return self._mass_matrix(q, self._p)
+    def mass_matrix(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """M(q), 6x6 (eqs. 7-8): kg on the position block, kg m^2 on the angle block. ``out``: see
+        the module docstring."""
+        return self._mass_matrix(q, self._p, out=out)
 
-    def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def coriolis(self, q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Coriolis and centrifugal vector C(q, v) v, N and N m."""
-        return self._coriolis(q, v, self._p)
+        return self._coriolis(q, v, self._p, out=out)
 
-    def gravity(self, q: np.ndarray) -> np.ndarray:
+    def gravity(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Gravity vector dV/dq, N and N m."""
-        return self._gravity(q, self._p)
+        return self._gravity(q, self._p, out=out)
 
-    def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def bias(self, q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """h(q, v) = Coriolis + gravity (eq. 8), N and N m."""
-        return self._bias(q, v, self._p)
+        return self._bias(q, v, self._p, out=out)
 
-    def mass_matrix_and_bias(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(M(q), h(q, v)) in one call."""
-        return self._mass_matrix_and_bias(q, v, self._p)
+    def mass_matrix_and_bias(
+        self, q: np.ndarray, v: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(M(q), h(q, v)) in one call; ``out`` = (M, h) arrays to write them to."""
+        return self._mass_matrix_and_bias(q, v, self._p, out=out)
 
     def foot_positions(self, q_d: np.ndarray) -> np.ndarray:
         """All four foot positions p_f,i (eq. 3), shape (4, 3) (batch: (N, 4, 3)), m, world."""

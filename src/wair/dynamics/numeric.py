@@ -50,6 +50,7 @@ import numpy as np
 
 from ..params import LEGS, HuskyParams
 from .domain import check_legs, check_pitch
+from .numeric_out import written
 from .numeric_rotations import (
     body_rotation,
     euler_rate_matrix,
@@ -315,30 +316,34 @@ class NumericHrom(_Kernels):
     central-difference step of the foot and thruster Jacobians (see the module docstring).
     """
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) = blockdiag(m I_3, E' I_B E), 6x6: kg on the position block, kg m^2 on the angles."""
-        (q,), out = _states("NumericHrom.mass_matrix", q=(q, 6))
-        return out(self._mass(q))
+    def mass_matrix(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """M(q) = blockdiag(m I_3, E' I_B E), 6x6: kg on the position block, kg m^2 on the angles.
+        ``out`` as ``wair.Hrom``'s (``numeric_out.written``), here and in the next four."""
+        (q_,), shaped = _states(method := "NumericHrom.mass_matrix", q=(q, 6))
+        return written(method, (shaped(self._mass(q_)),), out, (q,))
 
-    def coriolis(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def coriolis(self, q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Coriolis and centrifugal vector [0, E' (I_B Edot Phidot + omega x I_B omega)], N and N m."""
-        (q, v), out = _states("NumericHrom.coriolis", q=(q, 6), v=(v, 6))
-        return out(self._coriolis(q, v))
+        (q_, v_), shaped = _states(method := "NumericHrom.coriolis", q=(q, 6), v=(v, 6))
+        return written(method, (shaped(self._coriolis(q_, v_)),), out, (q, v))
 
-    def gravity(self, q: np.ndarray) -> np.ndarray:
+    def gravity(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Gravity vector [0, 0, m g, 0, 0, 0], N and N m."""
-        (q,), out = _states("NumericHrom.gravity", q=(q, 6))
-        return out(self._gravity(q))
+        (q_,), shaped = _states(method := "NumericHrom.gravity", q=(q, 6))
+        return written(method, (shaped(self._gravity(q_)),), out, (q,))
 
-    def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def bias(self, q: np.ndarray, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """h(q, v) = Coriolis + gravity (eq. 8), N and N m."""
-        (q, v), out = _states("NumericHrom.bias", q=(q, 6), v=(v, 6))
-        return out(self._coriolis(q, v) + self._gravity(q))
+        (q_, v_), shaped = _states(method := "NumericHrom.bias", q=(q, 6), v=(v, 6))
+        return written(method, (shaped(self._coriolis(q_, v_) + self._gravity(q_)),), out, (q, v))
 
-    def mass_matrix_and_bias(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def mass_matrix_and_bias(
+        self, q: np.ndarray, v: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """(M(q), h(q, v)) in one call."""
-        (q, v), out = _states("NumericHrom.mass_matrix_and_bias", q=(q, 6), v=(v, 6))
-        return out(self._mass(q)), out(self._coriolis(q, v) + self._gravity(q))
+        (q_, v_), shaped = _states(method := "NumericHrom.mass_matrix_and_bias", q=(q, 6), v=(v, 6))
+        results = (shaped(self._mass(q_)), shaped(self._coriolis(q_, v_) + self._gravity(q_)))
+        return written(method, results, out, (q, v))
 
     def foot_positions(self, q_d: np.ndarray) -> np.ndarray:
         """All four foot positions p_f,i (eq. 3), shape (4, 3) (batch: (N, 4, 3)), m, world."""

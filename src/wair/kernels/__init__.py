@@ -64,7 +64,8 @@ class Compiled:
         ``parameter_vector`` last: what a hot loop calls directly, without a method wrapper.
 
         Its error messages start with ``label`` (default ``name``). It checks its arguments and
-        refuses a non-finite result; the methods add the checks of the model's domain.
+        refuses a non-finite result; the methods add the checks of the model's domain. It takes
+        ``out=`` (an array, or a tuple of one per output) to write its result into.
         """
         return _ext.kernel(name, self.emitter, name if label is None else label)
 

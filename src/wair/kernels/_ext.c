@@ -2,17 +2,24 @@
  *
  * One Kernel object per (function, emitter). Calling it validates every argument (dtype,
  * shape, finiteness), names the argument and the expected shape on error, and evaluates one
- * state or loops a batch in C. Arguments of shape (n,) are one state; (N, n) is a batch of N
- * (for n = 1 also (N,)). The parameter vector is never batched. Any dtype, byte order and layout
- * NumPy can hold is read as its native float64 copy would be, or refused; a masked array is
- * refused. A non-finite result of finite inputs is refused too. Errors are prefixed with the
- * kernel's label: the name of the API method that owns it, or the generated function's name.
+ * state or a batch in C: by the function's batch vectorised across states where it has one
+ * (generated, models.functions.VECTORISED), else by a loop. Arguments of shape (n,) are one
+ * state; (N, n) is a batch of N (for n = 1 also (N,)). The parameter vector is never batched.
+ * Any dtype, byte order and layout NumPy can hold is read as its native float64 copy would be,
+ * or refused; a masked array is refused. A non-finite result of finite inputs is refused too.
+ * Errors are prefixed with the kernel's label: the name of the API method that owns it, or the
+ * generated function's name. The plants' integrators (Rk4Step in models/functions.py) are
+ * kernels too: their time step and number of steps are checked by kind (WAIR_STEP, WAIR_COUNT),
+ * and a state that stops being finite within the integration is refused, naming the RK4 step.
+ * kernel(*inputs, out=...) writes the result into the caller's arrays (given_output says which),
+ * for buffers reused from call to call.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_20_API_VERSION
 #include <numpy/arrayobject.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <string.h>
 
@@ -21,8 +28,10 @@
 
 typedef struct {
     PyObject_HEAD
+    vectorcallfunc vectorcall;
     const wair_function_info *info;
     wair_kernel fn;
+    wair_batch batch;    /* the vectorised batch of fn, or NULL: a loop of fn */
     const char *emitter;
     PyObject *label;     /* str: what error messages are prefixed with (the API method's name) */
     const char *who;     /* UTF-8 of label, owned by it */
@@ -42,13 +51,20 @@ __attribute__((target_clones("avx2", "default")))
 #endif
 static int all_finite(const double *x, npy_intp n) {
     const uint64_t exponent = 0x7ff0000000000000ULL, exponent_one = 0x0010000000000000ULL;
-    uint64_t carry = 0;
-    for (npy_intp k = 0; k < n; k++) {
+    uint64_t carry[4] = {0, 0, 0, 0}; /* four chains: the loop runs at the loads' rate */
+    npy_intp k = 0;
+    for (; k + 16 <= n; k += 16)
+        for (int j = 0; j < 16; j++) {
+            uint64_t bits;
+            memcpy(&bits, &x[k + j], sizeof bits);
+            carry[j & 3] |= (bits & exponent) + exponent_one;
+        }
+    for (; k < n; k++) {
         uint64_t bits;
         memcpy(&bits, &x[k], sizeof bits);
-        carry |= (bits & exponent) + exponent_one;
+        carry[0] |= (bits & exponent) + exponent_one;
     }
-    return !(carry >> 63);
+    return !((carry[0] | carry[1] | carry[2] | carry[3]) >> 63);
 }
 
 static npy_intp first_non_finite(const double *x, npy_intp n) {
@@ -110,6 +126,18 @@ static PyArrayObject *as_float64(const char *who, const char *name, int n, PyObj
         PyArray_IS_C_CONTIGUOUS((PyArrayObject *)obj) && PyArray_ISBEHAVED_RO((PyArrayObject *)obj)) {
         Py_INCREF(obj);
         return (PyArrayObject *)obj;
+    }
+    /* A Python float or int for one number (a time step, a count, a slope): a 0-d array made here,
+     * ~5x cheaper than NumPy's conversion. bool is a subclass of int, so it is refused below; an
+     * int beyond float64 takes the general path, which says so. */
+    if (n == 1 && (PyFloat_CheckExact(obj) || PyLong_CheckExact(obj))) {
+        double value = PyFloat_AsDouble(obj);
+        if (!(value == -1.0 && PyErr_Occurred())) {
+            PyArrayObject *arr = (PyArrayObject *)PyArray_SimpleNew(0, NULL, NPY_DOUBLE);
+            if (arr) *(double *)PyArray_DATA(arr) = value;
+            return arr;
+        }
+        PyErr_Clear();
     }
     int masked = is_masked_array(obj);
     if (masked < 0) return NULL;
@@ -188,6 +216,31 @@ static PyArrayObject *convert(const char *who, const char *name, int n, int batc
     return arr;
 }
 
+/* 0 if every entry of a converted input of `kind` is admissible (a finite WAIR_REAL always is), or -1
+ * with a ValueError naming the argument, the entry and what was expected. */
+static int check_kind(const char *who, const char *name, int kind, PyArrayObject *arr) {
+    const double *x = (const double *)PyArray_DATA(arr);
+    npy_intp n = PyArray_SIZE(arr);
+    for (npy_intp k = 0; k < n; k++) {
+        int ok = kind == WAIR_STEP    ? x[k] > 0.0
+                 : kind == WAIR_COUNT ? x[k] >= 1.0 && x[k] <= WAIR_MAX_SUBSTEPS && x[k] == floor(x[k])
+                                      : 1;
+        if (ok) continue;
+        char *value = PyOS_double_to_string(x[k], 'r', 0, 0, NULL);
+        char where[64] = "";
+        if (n > 1) snprintf(where, sizeof where, " (flat index %ld)", (long)k);
+        if (kind == WAIR_STEP)
+            PyErr_Format(PyExc_ValueError, "%s: argument '%s' must be a time step > 0 (s), got %s%s", who, name,
+                         value ? value : "?", where);
+        else
+            PyErr_Format(PyExc_ValueError, "%s: argument '%s' must be a whole number from 1 to %d, got %s%s", who,
+                         name, WAIR_MAX_SUBSTEPS, value ? value : "?", where);
+        PyMem_Free(value);
+        return -1;
+    }
+    return 0;
+}
+
 /* A fresh float64 output array, or NULL with a MemoryError naming the output and its size. */
 static PyObject *new_output(const char *who, const char *name, int nd, npy_intp *dims, npy_intp batch) {
     PyObject *out = PyArray_SimpleNew(nd, dims, NPY_DOUBLE);
@@ -204,13 +257,27 @@ static PyObject *new_output(const char *who, const char *name, int nd, npy_intp 
     return NULL;
 }
 
+/* The ValueError of an integrator (status k >= 1) whose state stopped being finite at RK4 step k. */
+static void integration_error(Kernel *self, int status, npy_intp bad_k) {
+    char where[64] = "";
+    if (bad_k >= 0) snprintf(where, sizeof where, " (state %ld of the batch)", (long)bad_k);
+    if (status > 0)
+        PyErr_Format(PyExc_ValueError,
+                     "%s: the state is not finite (NaN or inf) at RK4 step %d although every input is finite%s: "
+                     "it left the model's domain (a singular configuration) or overflowed float64",
+                     self->who, status, where);
+    else
+        PyErr_Format(PyExc_ValueError, "%s: the integrator refused its step or number of steps%s", self->who, where);
+}
+
 /* Evaluates the kernel on converted inputs into the allocated outputs: one state (batch < 0)
  * or a loop over the batch, where an input with batches[i] < 0 is shared by every state.
  *
  * Finite inputs can still give a non-finite result (a singular configuration, or an overflow of
  * float64): it is refused here, once for every function, rather than passed on. A batch is
- * checked by chunks of CHECK_CHUNK states, while their outputs are in cache. Returns 0, or -1
- * with a ValueError naming the output and the state. */
+ * checked by chunks of CHECK_CHUNK states, while their outputs are in cache. An integrator's
+ * nonzero status is refused at once. Returns 0, or -1 with a ValueError naming the output (or
+ * the RK4 step) and the state. */
 static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches, npy_intp batch, PyObject **outs) {
     const wair_function_info *info = self->info;
     const double *in[WAIR_MAX_IN];
@@ -223,24 +290,35 @@ static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches,
         for (int d = 0; d < info->out_ndim[j]; d++) out_size[j] *= info->out_shape[j][d];
     }
     npy_intp bad_k = -1;
-    int bad_j = -1;
+    int bad_j = -1, status = 0;
     if (batch < 0) {
-        self->fn(in, out);
-        for (int j = 0; j < info->n_out && bad_j < 0; j++)
+        status = self->fn(in, out);
+        for (int j = 0; j < info->n_out && bad_j < 0 && !status; j++)
             if (!all_finite(out[j], out_size[j])) bad_j = j;
     } else {
         /* One thread on purpose: on a shared machine, worker threads that wait for a busy core
          * cost more than they save. The GIL is released, so callers can split. */
         Py_BEGIN_ALLOW_THREADS
-        for (npy_intp k0 = 0; k0 < batch && bad_j < 0; k0 += CHECK_CHUNK) {
+        if (self->batch) { /* vectorised: it checks its outputs as it writes them */
+            long stride[WAIR_MAX_IN];
+            for (int i = 0; i < info->n_in; i++) stride[i] = batches[i] >= 0 ? info->in_sizes[i] : 0;
+            bad_k = self->batch((long)batch, in, stride, out);
+            for (int j = 0; j < info->n_out && bad_k >= 0 && bad_j < 0; j++)
+                if (!all_finite(out[j] + bad_k * out_size[j], out_size[j])) bad_j = j;
+        }
+        for (npy_intp k0 = 0; k0 < batch && !self->batch && bad_j < 0 && !status; k0 += CHECK_CHUNK) {
             npy_intp k1 = k0 + CHECK_CHUNK < batch ? k0 + CHECK_CHUNK : batch;
             for (npy_intp k = k0; k < k1; k++) {
                 const double *ink[WAIR_MAX_IN];
                 double *outk[WAIR_MAX_OUT];
                 for (int i = 0; i < info->n_in; i++) ink[i] = batches[i] >= 0 ? in[i] + k * info->in_sizes[i] : in[i];
                 for (int j = 0; j < info->n_out; j++) outk[j] = out[j] + k * out_size[j];
-                self->fn(ink, outk);
+                if ((status = self->fn(ink, outk)) != 0) {
+                    bad_k = k;
+                    break;
+                }
             }
+            if (status) break;
             for (int j = 0; j < info->n_out && bad_j < 0; j++) {
                 const double *chunk = out[j] + k0 * out_size[j];
                 if (!all_finite(chunk, (k1 - k0) * out_size[j])) {
@@ -250,6 +328,10 @@ static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches,
             }
         }
         Py_END_ALLOW_THREADS
+    }
+    if (status) {
+        integration_error(self, status, bad_k);
+        return -1;
     }
     if (bad_j < 0) return 0;
     char where[64] = "";
@@ -261,13 +343,95 @@ static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches,
     return -1;
 }
 
-static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
+/* 1 if the memory of a and b overlaps (both C-contiguous: their data are [start, start + size)). */
+static int overlap(PyArrayObject *a, PyArrayObject *b) {
+    const char *a0 = PyArray_BYTES(a), *b0 = PyArray_BYTES(b);
+    npy_intp na = PyArray_ITEMSIZE(a), nb = PyArray_ITEMSIZE(b);
+    for (int d = 0; d < PyArray_NDIM(a); d++) na *= PyArray_DIM(a, d);
+    for (int d = 0; d < PyArray_NDIM(b); d++) nb *= PyArray_DIM(b, d);
+    return na > 0 && nb > 0 && a0 < b0 + nb && b0 < a0 + na;
+}
+
+/* The ValueError of the caller's output j, `obj`: `why` it is refused, what it should be (`nd`, `dims`),
+ * what it is. Named "out", or "out[j] ('M')". */
+static void out_error(Kernel *self, int j, PyObject *obj, const char *why, int nd, const npy_intp *dims) {
     const wair_function_info *info = self->info;
-    if (kwargs && PyDict_Size(kwargs)) {
-        PyErr_Format(PyExc_TypeError, "%s: takes positional arguments only", self->who);
-        return NULL;
+    char name[64], want[128] = "(";
+    if (info->n_out == 1) snprintf(name, sizeof name, "out");
+    else snprintf(name, sizeof name, "out[%d] ('%s')", j, info->out_names[j]);
+    size_t len = 1;
+    for (int d = 0; d < nd; d++) len += (size_t)snprintf(want + len, sizeof want - len, d ? ", %ld" : "%ld", (long)dims[d]);
+    snprintf(want + len, sizeof want - len, nd == 1 ? ",)" : ")");
+    if (!PyArray_Check(obj)) {
+        PyErr_Format(PyExc_ValueError, "%s: %s %s: expected a numpy.ndarray of float64, shape %s, got %s", self->who,
+                     name, why, want, Py_TYPE(obj)->tp_name);
+        return;
     }
-    Py_ssize_t nargs = PyTuple_GET_SIZE(args);
+    PyObject *shape = PyObject_GetAttrString(obj, "shape"), *dtype = PyObject_GetAttrString(obj, "dtype");
+    PyErr_Format(PyExc_ValueError, "%s: %s %s: expected float64 of shape %s, C-contiguous and writeable, got %S %R",
+                 self->who, name, why, want, dtype ? dtype : Py_None, shape ? shape : Py_None);
+    Py_XDECREF(shape);
+    Py_XDECREF(dtype);
+}
+
+/* The caller's output j, `obj`, checked: an ndarray (not masked) of native float64, of shape `dims`,
+ * C-contiguous, aligned, writeable, overlapping neither an input nor an earlier output. Returns a
+ * new reference, or NULL with a ValueError naming it (out_error). */
+static PyObject *given_output(Kernel *self, int j, PyObject *obj, int nd, const npy_intp *dims, PyArrayObject **arrs,
+                              PyObject **outs) {
+    const wair_function_info *info = self->info;
+    int masked = is_masked_array(obj);
+    if (masked < 0) return NULL;
+    PyArrayObject *a = (PyArrayObject *)obj;
+    const char *why = NULL;
+    char buf[96];
+    if (!PyArray_Check(obj)) why = "is not an array";
+    else if (masked) why = "is a masked array";
+    else if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a)) why = "must have dtype float64 (native byte order)";
+    else if (PyArray_NDIM(a) != nd || memcmp(PyArray_DIMS(a), dims, (size_t)nd * sizeof *dims)) why = "has the wrong shape";
+    else if (!PyArray_IS_C_CONTIGUOUS(a)) why = "must be C-contiguous";
+    else if (!PyArray_ISALIGNED(a)) why = "must be aligned";
+    else if (!PyArray_ISWRITEABLE(a)) why = "must be writeable";
+    for (int i = 0; i < info->n_in && !why; i++)
+        if (overlap(a, arrs[i])) {
+            snprintf(buf, sizeof buf, "must not overlap the input '%s'", info->in_names[i]);
+            why = buf;
+        }
+    for (int k = 0; k < j && !why; k++)
+        if (overlap(a, (PyArrayObject *)outs[k])) {
+            snprintf(buf, sizeof buf, "must not overlap out[%d] ('%s')", k, info->out_names[k]);
+            why = buf;
+        }
+    if (!why) return Py_NewRef(obj);
+    out_error(self, j, obj, why, nd, dims);
+    return NULL;
+}
+
+/* outs[j]: fresh arrays, or the caller's `out` (NULL: none; an array for one output, a tuple of
+ * n_out arrays for more), checked by given_output. Returns 0, or -1 with an exception. */
+static int outputs(Kernel *self, PyObject *out, PyArrayObject **arrs, npy_intp batch, PyObject **outs) {
+    const wair_function_info *info = self->info;
+    int one = out && info->n_out == 1 && !PyTuple_Check(out);
+    if (out && !one && !(PyTuple_Check(out) && PyTuple_GET_SIZE(out) == info->n_out)) {
+        PyErr_Format(PyExc_ValueError, "%s: out must be %sa tuple of %d arrays, one per output, got %s", self->who,
+                     info->n_out == 1 ? "an array or " : "", info->n_out, Py_TYPE(out)->tp_name);
+        return -1;
+    }
+    for (int j = 0; j < info->n_out; j++) {
+        npy_intp dims[4];
+        int nd = 0;
+        if (batch >= 0) dims[nd++] = batch;
+        for (int d = 0; d < info->out_ndim[j]; d++) dims[nd++] = info->out_shape[j][d];
+        if (!out) outs[j] = new_output(self->who, info->out_names[j], nd, dims, batch);
+        else outs[j] = given_output(self, j, one ? out : PyTuple_GET_ITEM(out, j), nd, dims, arrs, outs);
+        if (!outs[j]) return -1;
+    }
+    return 0;
+}
+
+/* A call: convert and check the inputs, take the outputs, evaluate; the result, or NULL. */
+static PyObject *call(Kernel *self, PyObject *const *args, Py_ssize_t nargs, PyObject *out) {
+    const wair_function_info *info = self->info;
     if (nargs != info->n_in) {
         PyErr_Format(PyExc_TypeError, "%s: expected %d arguments, got %zd", self->who, info->n_in, nargs);
         return NULL;
@@ -279,9 +443,10 @@ static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
     PyObject *result = NULL;
     for (int i = 0; i < info->n_in; i++) {
         /* The last argument, the parameter vector, is never batched. */
-        arrs[i] = convert(self->who, info->in_names[i], info->in_sizes[i], i < info->n_in - 1,
-                          PyTuple_GET_ITEM(args, i), &batches[i]);
+        arrs[i] = convert(self->who, info->in_names[i], info->in_sizes[i], i < info->n_in - 1, args[i], &batches[i]);
         if (!arrs[i]) goto done;
+        if (info->in_kinds[i] != WAIR_REAL && check_kind(self->who, info->in_names[i], info->in_kinds[i], arrs[i]) < 0)
+            goto done;
         if (batches[i] >= 0) {
             if (batch >= 0 && batches[i] != batch) {
                 PyErr_Format(PyExc_ValueError, "%s: argument '%s' has a batch of %ld states, others have %ld",
@@ -291,16 +456,10 @@ static PyObject *Kernel_call(Kernel *self, PyObject *args, PyObject *kwargs) {
             batch = batches[i];
         }
     }
-    for (int j = 0; j < info->n_out; j++) {
-        npy_intp dims[4];
-        int nd = 0;
-        if (batch >= 0) dims[nd++] = batch;
-        for (int d = 0; d < info->out_ndim[j]; d++) dims[nd++] = info->out_shape[j][d];
-        outs[j] = new_output(self->who, info->out_names[j], nd, dims, batch);
-        if (!outs[j]) goto done;
-    }
-    if (evaluate(self, arrs, batches, batch, outs) < 0) goto done;
-    if (info->n_out == 1) {
+    if (outputs(self, out, arrs, batch, outs) < 0 || evaluate(self, arrs, batches, batch, outs) < 0) goto done;
+    if (out && info->n_out > 1) {
+        result = Py_NewRef(out); /* the caller's tuple of arrays, itself */
+    } else if (info->n_out == 1) {
         result = outs[0];
         outs[0] = NULL;
     } else {
@@ -317,6 +476,24 @@ done:
     return result;
 }
 
+/* kernel(*args, out=None), by the vectorcall protocol (no argument tuple is built). */
+static PyObject *Kernel_vectorcall(PyObject *callable, PyObject *const *args, size_t nargsf, PyObject *kwnames) {
+    Kernel *self = (Kernel *)callable;
+    Py_ssize_t nargs = PyVectorcall_NARGS(nargsf);
+    PyObject *out = NULL;
+    Py_ssize_t nkw = kwnames ? PyTuple_GET_SIZE(kwnames) : 0;
+    for (Py_ssize_t k = 0; k < nkw; k++) {
+        PyObject *key = PyTuple_GET_ITEM(kwnames, k);
+        if (PyUnicode_CompareWithASCIIString(key, "out") != 0) {
+            PyErr_Format(PyExc_TypeError, "%s: unexpected keyword argument '%U': the inputs are positional, then out=",
+                         self->who, key);
+            return NULL;
+        }
+        out = args[nargs + k];
+    }
+    return call(self, args, nargs, out == Py_None ? NULL : out);
+}
+
 static PyObject *Kernel_repr(Kernel *self) {
     return PyUnicode_FromFormat("<wair kernel %s (%s) as %U>", self->info->name, self->emitter, self->label);
 }
@@ -328,22 +505,31 @@ static void Kernel_dealloc(Kernel *self) {
 
 static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
     const wair_function_info *info = self->info;
-    PyObject *ins = PyList_New(info->n_in), *outs = PyList_New(info->n_out);
-    for (int i = 0; i < info->n_in; i++)
+    PyObject *ins = PyList_New(info->n_in), *outs = PyList_New(info->n_out), *kinds = PyList_New(info->n_in);
+    for (int i = 0; i < info->n_in; i++) {
         PyList_SET_ITEM(ins, i, Py_BuildValue("(si)", info->in_names[i], info->in_sizes[i]));
+        PyList_SET_ITEM(kinds, i, PyUnicode_FromString(WAIR_KIND_NAMES[info->in_kinds[i]]));
+    }
     for (int j = 0; j < info->n_out; j++) {
         PyObject *shape = PyTuple_New(info->out_ndim[j]);
         for (int d = 0; d < info->out_ndim[j]; d++) PyTuple_SET_ITEM(shape, d, PyLong_FromLong(info->out_shape[j][d]));
         PyList_SET_ITEM(outs, j, Py_BuildValue("(sN)", info->out_names[j], shape));
     }
-    return Py_BuildValue("{sssssNsN}", "name", info->name, "emitter", self->emitter, "inputs", ins, "outputs", outs);
+    return Py_BuildValue("{sssssNsNsN}", "name", info->name, "emitter", self->emitter, "inputs", ins, "input_kinds",
+                         kinds, "outputs", outs);
 }
 
 static PyObject *Kernel_get_label(Kernel *self, void *closure) { return Py_NewRef(self->label); }
 
+static PyObject *Kernel_get_vectorised(Kernel *self, void *closure) { return PyBool_FromLong(self->batch != NULL); }
+
 static PyGetSetDef Kernel_getset[] = {
     {"label", (getter)Kernel_get_label, NULL, "The name error messages start with.", NULL},
-    {"signature", (getter)Kernel_get_signature, NULL, "Names and sizes of the inputs, names and shapes of the outputs.", NULL},
+    {"vectorised", (getter)Kernel_get_vectorised, NULL, "True if its batches run vectorised across states.", NULL},
+    {"signature", (getter)Kernel_get_signature, NULL,
+     "Names and sizes of the inputs, their kinds ('real', 'step': > 0, 'count': a whole number 1..1e6), names and "
+     "shapes of the outputs.",
+     NULL},
     {NULL},
 };
 
@@ -351,9 +537,12 @@ static PyTypeObject KernelType = {
     PyVarObject_HEAD_INIT(NULL, 0)
     .tp_name = "wair.kernels._ext.Kernel",
     .tp_basicsize = sizeof(Kernel),
-    .tp_flags = Py_TPFLAGS_DEFAULT,
-    .tp_doc = "A generated C function; call it with its arguments in order.",
-    .tp_call = (ternaryfunc)Kernel_call,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_VECTORCALL,
+    .tp_doc = "A generated C function: kernel(*inputs, out=None). With out (an array, or a tuple of one array "
+              "per output, of the result's shapes, float64, C-contiguous, writeable, overlapping no input) the "
+              "result is written there and out returned; on an error its contents are unspecified.",
+    .tp_vectorcall_offset = offsetof(Kernel, vectorcall),
+    .tp_call = PyVectorcall_Call,
     .tp_repr = (reprfunc)Kernel_repr,
     .tp_dealloc = (destructor)Kernel_dealloc,
     .tp_getset = Kernel_getset,
@@ -362,7 +551,8 @@ static PyTypeObject KernelType = {
 static PyObject *kernel(PyObject *module, PyObject *args) {
     const char *name, *emitter;
     PyObject *label = NULL;
-    if (!PyArg_ParseTuple(args, "ss|U", &name, &emitter, &label)) return NULL;
+    int vectorised = 1;
+    if (!PyArg_ParseTuple(args, "ss|Up", &name, &emitter, &label, &vectorised)) return NULL;
     int use_casadi;
     if (strcmp(emitter, "sympy") == 0) use_casadi = 0;
     else if (strcmp(emitter, "casadi") == 0) use_casadi = 1;
@@ -379,10 +569,12 @@ static PyObject *kernel(PyObject *module, PyObject *args) {
                 Py_XDECREF(who);
                 return NULL;
             }
+            k->vectorcall = Kernel_vectorcall;
             k->label = who;
             k->who = who_c;
             k->info = &WAIR_FUNCTIONS[f];
             k->fn = use_casadi ? WAIR_FUNCTIONS[f].casadi : WAIR_FUNCTIONS[f].sympy;
+            k->batch = !vectorised ? NULL : use_casadi ? WAIR_FUNCTIONS[f].casadi_batch : WAIR_FUNCTIONS[f].sympy_batch;
             k->emitter = use_casadi ? "casadi" : "sympy";
             return (PyObject *)k;
         }
@@ -447,8 +639,9 @@ static PyObject *zoh_series(PyObject *module, PyObject *args) {
 
 static PyMethodDef methods[] = {
     {"kernel", kernel, METH_VARARGS,
-     "kernel(name, emitter, label=name) -> the generated function `name` of `emitter`; its error messages "
-     "start with `label`."},
+     "kernel(name, emitter, label=name, vectorised=True) -> the generated function `name` of `emitter`; its "
+     "error messages start with `label`. Its batches run vectorised across states where the function has such a "
+     "batch (models.functions.VECTORISED) unless `vectorised` is False, else as a loop of one-state calls."},
     {"names", names, METH_NOARGS, "Names of every generated function."},
     {"zoh_series", zoh_series, METH_VARARGS,
      "zoh_series(a, dt) -> (e^(a dt), int_0^dt e^(a s) ds) of a square float64 array (inf where it overflows)."},

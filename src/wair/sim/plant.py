@@ -14,11 +14,15 @@ import numpy as np
 from ..dynamics.hrom import Hrom
 from ..geometry import euler_rate_matrix, euler_zyx, rot_y, rotation_zyx, world_angular_velocity
 from ..params import HuskyParams
-from .scenario import rk4_first_order, rk4_step
+
+#: The push of no push: -0.0 is the identity of addition (x + -0.0 is x, bit for bit, -0.0 included),
+#: so a step without a push gives the bits of the derivative alone.
+_NO_PUSH = np.full(3, -0.0)
+_NO_PUSH.flags.writeable = False
 
 
 class HromPlant:
-    """The HROM rigid body (eq. 7, generated C) with massless legs on fixed footholds, RK4.
+    """The HROM rigid body (eq. 7, generated C) with massless legs on fixed footholds, RK4 (generated C).
 
     The body state is integrated in ZYX Euler angles of a chart frame C fixed to the body,
     ``R_WC = R_WB Ry(slope)``: C coincides with the world frame when the body is aligned with
@@ -63,8 +67,11 @@ class HromPlant:
             thruster_axes=p.thruster_axes @ self.r_bc,
         )
         self.model = Hrom(chart, emitter)
-        self._hips_c = np.array(chart.hip_offsets, dtype=float)
+        # A swing foot's nominal place (m, chart frame, from the COM): under its hip at leg length y0.
+        self._nominal_feet = np.array(chart.hip_offsets, dtype=float) - [0.0, 0.0, p.vlip_height]
         self._leg_states = self.model.kernel("leg_states_from_footholds")
+        self._fan_step = self.model.kernel("foothold_state_derivative_rk4", "HromPlant.integrate")
+        self._world_step = self.model.kernel("foothold_dynamics_rk4", "HromPlant.integrate")
         self._pose: tuple | None = None  # (state, R_WB, omega) of ``pose``
 
     # ------------------------------------------------------------------ state conversion
@@ -131,46 +138,25 @@ class HromPlant:
         Only the legs in ``stance`` (indices 0-3, FR, HR, FL, HL) carry force (the others' entries
         of ``lam`` must be zero); with ``frame="world"`` their feet are put at their nominal place
         under the hip in the pose at the start (at leg length y0), so that their kinematics is
-        regular over the step whatever ``feet`` holds for them. Raises ValueError (from the
-        generated code) if a stage state is not finite.
+        regular over the step whatever ``feet`` holds for them.
+
+        One call of generated C for all the steps: ``foothold_state_derivative_rk4`` ("fan") or
+        ``foothold_dynamics_rk4`` ("world"), RK4 around the generated derivative the Python loop
+        called at every stage (``wair.sim.scenario.rk4_first_order`` and ``rk4_step``, same
+        arithmetic, same bits). Raises ValueError (from the generated code) naming the RK4 step
+        if a stage state is not finite, and for ``dt`` not > 0 or ``n_steps`` not a whole number
+        from 1 to 1e6.
         """
-        model, par = self.model, self.model.parameter_vector
-        thrust = np.ascontiguousarray(thrust, dtype=float)
-        lam = np.ascontiguousarray(lam, dtype=float)
-        footholds = np.array(feet, dtype=float).reshape(4, 3)
-        if frame == "fan":
-            # Hot path: one generated kernel per RK4 stage on the whole state, called without the
-            # method wrapper.
-            xdot = model.kernel("foothold_state_derivative")
-            u, footholds = np.concatenate([lam, thrust]), footholds.ravel()
-            if force is None:
-                deriv = lambda s: xdot(s, u, footholds, par)  # noqa: E731
-            else:
-                push = np.concatenate(
-                    [np.zeros(6), np.asarray(force, dtype=float) / self.params.mass, np.zeros(3)]
-                )
-                deriv = lambda s: xdot(s, u, footholds, par) + push  # noqa: E731
-            return rk4_first_order(deriv, np.array(x, dtype=float), float(dt), n_steps)
+        par = self.model.parameter_vector
+        push = _NO_PUSH if force is None else force
+        if frame == "fan":  # the kernel converts and checks every argument
+            u = np.concatenate((lam, thrust))
+            return self._fan_step(x, u, np.reshape(feet, 12), push, dt, n_steps, par)
         if frame == "world":
-            # One generated kernel per RK4 stage: leg inverse kinematics, thruster map and forward
-            # dynamics together (``Hrom.foothold_dynamics``), called without the method wrapper.
-            fdyn = model.kernel("foothold_dynamics")
+            footholds = np.array(feet, dtype=float).reshape(4, 3)
             rot = self.chart_rotation(x)
-            for i in set(range(4)) - set(stance):
-                footholds[i] = x[:3] + rot @ (self._hips_c[i] - [0.0, 0.0, self.params.vlip_height])
-            footholds = footholds.ravel()
-            push = (
-                None
-                if force is None
-                else np.concatenate([np.asarray(force, dtype=float) / self.params.mass, np.zeros(3)])
-            )
-
-            def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-                a = fdyn(q, v, thrust, footholds, lam, par)
-                return a if push is None else a + push
-
-            q, v = rk4_step(
-                accel, np.array(x[:6], dtype=float), np.array(x[6:], dtype=float), float(dt), n_steps
-            )
-            return np.concatenate([q, v])
+            for i in range(4):
+                if i not in stance:
+                    footholds[i] = x[:3] + rot @ self._nominal_feet[i]
+            return self._world_step(x, thrust, footholds.ravel(), lam, push, dt, n_steps, par)
         raise ValueError(f"frame: expected 'fan' or 'world', got {frame!r}")

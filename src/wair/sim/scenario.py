@@ -1,5 +1,5 @@
 """The climb every plant runs: its inputs (validated once, here), the reference, the COP rule and
-the one RK4 integrator of the simulators (paper section "Simulation Results and Discussion").
+classical RK4 in Python (paper section "Simulation Results and Discussion").
 
 Frames and units: slope frame, x along the slope (m, up), the VLIP's y normal to it; SI units;
 angles in radians, except ``Scenario.slope_deg`` (degrees, the boundary with the command line);
@@ -330,8 +330,11 @@ def rk4_step(accel: Callable[[T, T], T], q: T, v: T, h: float, steps: int = 1) -
     """``steps`` classical RK4 steps of ``h`` (s) of the second-order system qddot = accel(q, qdot).
 
     Both plants are such systems: the VLIP (q = x_com, floats) and the HROM body (q, v arrays).
-    Written on the operators only, so the same code runs on Python floats (the VLIP's hot loop,
-    where NumPy's per-call cost would dominate) and on arrays. Returns (q, v) at t + steps h.
+    Written on the operators only, so the same code runs on Python floats and on arrays. The
+    plants integrate in generated C with this arithmetic, operation for operation
+    (``models.functions.Rk4Step``: ``vlip_com_accel_rk4``, ``foothold_dynamics_rk4``); this is
+    their reference, and the one-step VLIP prediction of the HROM loop. Returns (q, v) at
+    t + steps h.
     """
     hh, h6 = 0.5 * h, h / 6.0
     for _ in range(steps):
@@ -351,8 +354,8 @@ def rk4_first_order(deriv: Callable[[T], T], x: T, h: float, steps: int = 1) -> 
     """``steps`` classical RK4 steps of ``h`` (s) of the first-order system xdot = deriv(x): the
     same method as ``rk4_step`` (on x = [q, v] it does the same operations, so the same result to
     the last bit), for a ``deriv`` that takes the whole state, as the generated
-    ``foothold_state_derivative`` of the HROM plant does. Hot path: half the array operations of
-    ``rk4_step`` wrapped around such a ``deriv``. Returns x at t + steps h.
+    ``foothold_state_derivative`` of the HROM plant does: the reference of its generated RK4
+    (``foothold_state_derivative_rk4``, the same arithmetic in C). Returns x at t + steps h.
     """
     hh, h6 = 0.5 * h, h / 6.0
     for _ in range(steps):

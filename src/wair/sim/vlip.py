@@ -4,9 +4,10 @@ Frames and units: slope frame, x along the slope (m, up), y normal to it; SI uni
 frame is the slope frame rotated by the slope angle about the lateral axis. The scenario, its
 reference and COP rule are ``wair.sim.scenario``'s; the defaults reproduce the paper:
 
-- Plant: the nonlinear VLIP of eq. 12 through the generated ``vlip_state_derivative``,
-  integrated by classical RK4 (``rk4_step``) at ``plant_dt`` (1 kHz) with the force and the COP
-  held over each MPC step. If ``dt`` is not a multiple of ``plant_dt``, the step is split into
+- Plant: the nonlinear VLIP of eq. 12 (the generated ``vlip_com_accel``) integrated by classical
+  RK4 at ``plant_dt`` (1 kHz) with the force and the COP held over each MPC step, all the
+  substeps of a step in one call of the generated ``vlip_com_accel_rk4`` (the arithmetic of
+  ``rk4_step``, in C). If ``dt`` is not a multiple of ``plant_dt``, the step is split into
   ceil(dt / plant_dt) equal substeps (the summary reports the substep used).
 - Controller: ``wair.control.mpc.Mpc`` at 1 / ``dt`` (100 Hz), horizon 5, mu = 0.5, slope 40 deg,
   10 s. The MPC does not see the slope: the VLIP's along-slope dynamics do not depend on it
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..dynamics.vlip import Vlip
-from .scenario import Scenario, cop_rule, rk4_step
+from .scenario import Scenario, cop_rule
 from .schema import LOG_COLUMNS
 from .summary import vlip_summary
 
@@ -90,9 +91,10 @@ def _closed_loop(
     n, horizon, dt = scenario.steps, scenario.horizon, scenario.dt
     slope, stride = scenario.slope, scenario.stride
     nsub = scenario.substeps
-    h = dt / nsub
+    h, n_steps = np.array([dt / nsub]), np.array([float(nsub)])
     ref = scenario.reference_states()
-    f = vlip.kernel("vlip_com_accel")  # the generated eq. 12, called directly per RK4 stage
+    f = vlip.kernel("vlip_com_accel")  # the generated eq. 12, for the log
+    plant = vlip.kernel("vlip_com_accel_rk4")  # the plant over one MPC step, in C
     thrust = vlip.kernel("vlip_thrust")
     p = vlip.parameter_vector
     num = np.empty((n, 11))  # t .. xddot of LOG_COLUMNS
@@ -104,11 +106,6 @@ def _closed_loop(
     qps = [] if record_qp else None
     state = np.empty(2)
     ucop = np.empty(1)
-
-    def accel(x: float, xdot: float) -> float:  # eq. 12 with u and x_cop held (hot path: floats)
-        state[0], state[1] = x, xdot
-        return f(state, u, ucop, p).item()
-
     x0, x1 = float(scenario.x0), scenario.initial_speed
     x_cop = x0 + 0.5 * stride
     stop = None
@@ -135,7 +132,7 @@ def _closed_loop(
             stop, rows = (k * dt, why), k + 1
             break
         try:
-            x0, x1 = rk4_step(accel, x0, x1, h, nsub)
+            x0, x1 = plant(state, u, ucop, h, n_steps, p).tolist()
         except ValueError:  # the generated code refuses a non-finite stage state
             x0 = math.nan
         if not (math.isfinite(x0) and math.isfinite(x1)):
