@@ -2,6 +2,14 @@
 
 All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 0.01 s, 10 s):
 
+0. Side by side, on the run's 1000 recorded steps: ``Mpc.solve`` with the Python reference
+   (``engine="python"``) and with the compiled step (``engine="compiled"``, the default), the C
+   API's ``wair_mpc_step`` timed in C (``compiled/wair_mpc_replay.c``, clock_gettime around each
+   step; built here from the package's sources, ~30 s), and the solver calls alone from Python:
+   DAQP on the same QPs and ProxSuite's dense solver (wair's ``ProxQp``, the reference's call);
+   the medians over ``PASSES`` passes of each pass's median and 99th percentile. Then the closed
+   loop's wall time with either engine.
+
 1. The recorded QP sequence: the 1000 QPs of that run (``record_qp=True``), with their exact
    solutions from quadprog (a dual active-set method, exact to rounding on these small
    strictly convex QPs; DAQP, another exact active-set method, is held against it).
@@ -26,6 +34,9 @@ All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 
    (uncondensed QP, 4N variables and 2N dynamics equalities: linear in N): 2 s runs with the
    velocity step at 1 s; "rescues" counts the steps solved by the exact active-set rescue
    after ProxSuite failed. Plot: ``benchmarks/results/mpc_horizon.png``.
+7. The HROM MPC's QPs (36 variables, 58 rows, 36 box bounds, all data new every step) recorded
+   from a 3 s run (``HromMpc.qp()``), through ``ProxQp`` and ``CompiledQp`` (issue 12's
+   compiled dense QP) with the HROM MPC's settings and variants of ProxSuite's options.
 6. The hard cases of issue 8: the dense form at horizon 100 and dt = 0.05 s, and
    ``lambda_x_max = 0`` (statuses and rescues of 10 s runs); and the truthfulness of
    ProxSuite's "solved" (the sparse form, warm-started from state to unrelated state): how
@@ -37,9 +48,14 @@ Run with the wair environment (``make bench``). Writes ``benchmarks/results/mpc.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import platform
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -47,11 +63,16 @@ import numpy as np
 from _report import RESULTS, cpu
 
 import wair
+from wair.control import mpc as mpc_module
+from wair.control.mpc import Mpc, replay_text
+from wair.sim.scenario import Scenario
 from wair.sim.vlip import simulate
 
 PASSES = 9
 HORIZONS = (5, 10, 20, 50, 100)
 TARGETS = {"median_us": 20.0, "p99_us": 60.0, "iterations": 10, "force_N": 1e-6, "realtime": 50.0}
+# Issue 12: the compiled step through Python, in C, and the closed loop.
+COMPILED_TARGETS = {"median_us": 5.0, "p99_us": 12.0, "vs_daqp": 1.0, "c_median_us": 3.0, "realtime": 2000.0}
 
 
 def _stats(us: np.ndarray) -> tuple[float, float, float]:
@@ -77,17 +98,27 @@ def exact_solutions(qps) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- 2. wair step
-def wair_steps(run, exact: np.ndarray, qp_form: str = "dense") -> dict:
-    sc = dataclasses.replace(run.scenario, qp_form=qp_form)
-    log = run.log
-    inputs = [
-        (np.array([log["x"][k], log["xdot"][k]]), sc.reference_window(k), log["x_cop"][k])
+def recorded_steps(run) -> list:
+    """The (x0, x_ref, x_cop) of every MPC step of ``run``."""
+    sc, log = run.scenario, run.log
+    return [
+        (np.array([log["x"][k], log["xdot"][k]]), sc.reference_window(k), float(log["x_cop"][k]))
         for k in range(len(log["t"]))
     ]
+
+
+def scenario_mpc(sc, vlip, engine: str | None) -> Mpc:
+    """The scenario's controller with ``engine`` (None: the default)."""
+    return Mpc.from_config(vlip, dataclasses.replace(sc.mpc(vlip).config, engine=engine))
+
+
+def wair_steps(run, exact: np.ndarray, qp_form: str = "dense", engine: str | None = None) -> dict:
+    sc = dataclasses.replace(run.scenario, qp_form=qp_form)
+    inputs = recorded_steps(run)
     vlip = wair.Vlip(sc.husky_params())
     passes, first, err, iters, relin = [], [], 0.0, None, None
     for _ in range(PASSES):
-        mpc = sc.mpc(vlip)
+        mpc = scenario_mpc(sc, vlip, engine)
         us = np.empty(len(inputs))
         it = np.empty(len(inputs), dtype=int)
         rl = np.empty(len(inputs), dtype=bool)
@@ -117,6 +148,170 @@ def wair_steps(run, exact: np.ndarray, qp_form: str = "dense") -> dict:
         "it_median": int(np.median(iters)),
         "multi_iter_n": int(np.sum((iters > np.median(iters) + 1) & ~relin)),
     }
+
+
+# ---------------------------------------------------------------------------------- 0. side by side
+def _summary(passes: list[np.ndarray]) -> tuple[float, float]:
+    """Median over passes of each pass's median and 99th percentile (us)."""
+    return float(np.median([np.median(p) for p in passes])), float(
+        np.median([np.percentile(p, 99) for p in passes])
+    )
+
+
+def _cmeel_include(folder: str, header: str) -> str:
+    for entry in sys.path:
+        include = Path(entry or ".") / "cmeel.prefix" / "include" / folder
+        if (include / header).is_file():
+            return str(include)
+    raise FileNotFoundError(f"cmeel.prefix/include/{folder}/{header} (the wheels proxsuite and cmeel-eigen)")
+
+
+def c_replay(steps, mpc: Mpc, exact: np.ndarray) -> dict:
+    """``wair_mpc_step`` timed in C: compiled/wair_mpc_replay.c built (as C99) with wair_mpc.cpp's
+    object (-O3, as setup.py builds it), fed the settings, models and steps of ``mpc``."""
+    src = Path(mpc_module.__file__).parent / "compiled"
+    inc = [f"-I{src}", f"-I{_cmeel_include('', 'proxsuite/proxqp/dense/dense.hpp')}",
+           f"-I{_cmeel_include('eigen3', 'Eigen/Core')}"]  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        obj, exe, data = Path(tmp, "wair_mpc.o"), Path(tmp, "replay"), Path(tmp, "steps.txt")
+        t0 = time.perf_counter()
+        core = [
+            shutil.which("g++") or "c++",
+            "-std=c++17",
+            "-O3",
+            "-DNDEBUG",
+            *inc,
+            "-c",
+            str(src / "wair_mpc.cpp"),
+        ]
+        subprocess.run([*core, "-o", str(obj)], check=True)
+        build_s = time.perf_counter() - t0
+        main = [
+            shutil.which("gcc") or "cc",
+            "-std=c99",
+            "-O2",
+            *inc,
+            str(src / "wair_mpc_replay.c"),
+            str(obj),
+        ]
+        subprocess.run([*main, "-lstdc++", "-lm", "-o", str(exe)], check=True)
+        data.write_text(replay_text(mpc, steps))
+        out = subprocess.run(
+            [str(exe), str(data), str(PASSES)], capture_output=True, text=True, check=True
+        ).stdout
+    lines = out.splitlines()
+    passes = [
+        np.array(line.split()[1:], dtype=float)[1:] * 1e-3 for line in lines if line.startswith("time_ns")
+    ]
+    rows = [line.split() for line in lines if not line.startswith("time_ns")]
+    err = max(abs(float(r[4]) - e[0]) + abs(float(r[5]) - e[1]) for r, e in zip(rows, exact, strict=True))
+    return {"passes": passes, "err": err, "build_s": build_s}
+
+
+def mpc_passes(steps, make, exact: np.ndarray) -> dict:
+    """``PASSES`` replays of ``steps`` through fresh controllers ``make()``: solve_time_us per step."""
+    passes, err = [], 0.0
+    for _ in range(PASSES):
+        mpc = make()
+        res = [mpc.solve(*s) for s in steps]
+        passes.append(np.array([r.solve_time_us for r in res[1:]]))
+        err = max(err, max(float(np.abs(r.u0 - e[:2]).max()) for r, e in zip(res, exact, strict=True)))
+    return {"passes": passes, "err": err, "mpc": mpc}
+
+
+def solver_passes(fn, qps, exact: np.ndarray) -> dict:
+    """``PASSES`` passes of ``fn(k, qp, state)`` over the recorded QPs (the call timed)."""
+    passes, err = [], 0.0
+    for _ in range(PASSES):
+        us, state = [], {}
+        for k, qp in enumerate(qps):
+            t0 = time.perf_counter_ns()
+            x, _, _ = fn(k, qp, state)
+            us.append((time.perf_counter_ns() - t0) * 1e-3)
+            err = max(err, float(np.abs(np.asarray(x[:2]) - exact[k, :2]).max()))
+        passes.append(np.array(us[1:]))
+    return {"passes": passes, "err": err}
+
+
+@contextlib.contextmanager
+def engine_of_scenarios(engine: str):
+    """``Scenario.mpc`` building its controller with ``engine`` (the closed loop's)."""
+    original = Scenario.mpc
+    Scenario.mpc = lambda self, vlip: Mpc.from_config(
+        vlip, dataclasses.replace(original(self, vlip).config, engine=engine)
+    )
+    try:
+        yield
+    finally:
+        Scenario.mpc = original
+
+
+def side_by_side(run, qps, exact: np.ndarray, relin: np.ndarray) -> list[str]:
+    steps = recorded_steps(run)
+    vlip = wair.Vlip(run.scenario.husky_params())
+    print("side by side: the reference, the compiled step, DAQP, ProxSuite ...", flush=True)
+    ref = mpc_passes(steps, lambda: scenario_mpc(run.scenario, vlip, "python"), exact)
+    comp = mpc_passes(steps, lambda: scenario_mpc(run.scenario, vlip, "compiled"), exact)
+    daqp_ = solver_passes(solver_daqp, qps, exact)
+    prox = solver_passes(solver_proxsuite_warm(relin), qps, exact)
+    print("the C API step (building the C replay) ...", flush=True)
+    c = c_replay(steps, comp["mpc"], exact)
+    daqp_median = _summary(daqp_["passes"])[0]
+    rows = [
+        ('`Mpc.solve`, engine "python" (the reference)', ref),
+        ('`Mpc.solve`, engine "compiled" (the default), through Python', comp),
+        ("`wair_mpc_step`, the C API, timed in C", c),
+        ("DAQP's Python `daqp.solve`, the same QPs (solver call only)", daqp_),
+        ("ProxSuite dense from Python (wair's `ProxQp`: update + warm solve + certificate)", prox),
+    ]
+    lines = [
+        "## The MPC step side by side (horizon 5, the run's 1000 recorded steps)",
+        "",
+        f"Median over {PASSES} passes of each pass's median and 99th percentile (the first step of a pass, "
+        "which builds the QP, left out); us.",
+        "",
+        "| step | median | p99 | median / DAQP's | max abs(u_0 - exact) (N) |",
+        "| --- | ---: | ---: | ---: | ---: |",
+    ]
+    stats = {}
+    for name, r in rows:
+        med, p99 = stats[name] = _summary(r["passes"])
+        lines.append(f"| {name} | {med:.2f} | {p99:.2f} | {med / daqp_median:.2f} | {r['err']:.1e} |")
+    t = COMPILED_TARGETS
+    cm, cp = _summary(comp["passes"])
+    c_med = _summary(c["passes"])[0]
+    ref_med = _summary(ref["passes"])[0]
+
+    def ok(value, target):
+        return "yes" if value <= target else "NO"
+
+    lines += [
+        "",
+        f"Targets (issue 12): compiled through Python median <= {t['median_us']:g} us: "
+        f"{ok(cm, t['median_us'])} ({cm:.2f}); p99 <= {t['p99_us']:g} us: {ok(cp, t['p99_us'])} ({cp:.2f}); "
+        f"<= {t['vs_daqp']:g}x DAQP's Python solve: {ok(cm / daqp_median, t['vs_daqp'])} "
+        f"({cm / daqp_median:.2f}x); C API median <= {t['c_median_us']:g} us: {ok(c_med, t['c_median_us'])} "
+        f"({c_med:.2f}). The compiled step is {ref_med / cm:.1f}x faster than the reference through Python. "
+        f"The C replay's build (the one ProxSuite translation unit, -O3) took {c['build_s']:.0f} s here.",
+        "",
+    ]
+    print("closed loop with either engine ...", flush=True)
+    lines += [
+        "| closed loop (`wair.simulate()`, 10 s) | wall time (ms, median of 9) | x real time |",
+        "| --- | ---: | ---: |",
+    ]
+    for engine in ("python", "compiled"):
+        with engine_of_scenarios(engine):
+            walls = [simulate().summary["wall_time_s"] for _ in range(PASSES)]
+        wall = float(np.median(walls))
+        lines.append(f'| engine "{engine}" | {1e3 * wall:.1f} | {10.0 / wall:.0f} |')
+    lines += [
+        "",
+        f"Target (issue 12): >= {t['realtime']:g}x real time: the loop's own Python per step (the plant, "
+        "the log) is the rest of it.",
+        "",
+    ]
+    return lines
 
 
 # ---------------------------------------------------------------------------------- 3. solvers
@@ -395,6 +590,99 @@ def hard_cases() -> list[str]:
     return lines
 
 
+# ---------------------------------------------------------------------------------- 7. HROM QPs
+def hrom_qps() -> list:
+    """The QPs of a 3 s HROM MPC run, as ``HromMpc.qp()`` gives them after each solved step."""
+    from wair.control.hrom import HromSettings
+    from wair.control.hrom_mpc import HromMpc
+    from wair.sim.hrom import run_hrom
+
+    qps, solve = [], HromMpc.solve
+
+    def recording(self, *args, **kwargs):
+        res = solve(self, *args, **kwargs)
+        if res.status == "solved":
+            qps.append(self.qp())
+        return res
+
+    HromMpc.solve = recording
+    try:
+        run_hrom(Scenario(duration=3.0), HromSettings(controller="hrom-mpc"), compare_vlip=False)
+    finally:
+        HromMpc.solve = solve
+    return qps
+
+
+def hrom_qp_options() -> list[str]:
+    from wair.control.hrom_mpc_config import HromMpcSettings
+    from wair.control.qp import CompiledQp, ProxQp, QpSettings, solve_exact
+
+    qps, hs = hrom_qps(), HromMpcSettings()
+    base = QpSettings(eps_abs=hs.eps_abs, max_iter=hs.max_iter, rescue=hs.rescue)
+    parts = ("H", "g", "C", "l", "u")
+    exact = [
+        solve_exact({**{k: getattr(q, k) for k in parts}, "l_box": q.lb, "u_box": q.ub}, 1e-12)[0]
+        for q in qps
+    ]
+
+    def run(cls, settings, update_preconditioner=False) -> dict:
+        passes = []
+        for _ in range(5):
+            qp, us, xs, its = None, [], [], []
+            for q in qps:
+                t0 = time.perf_counter_ns()
+                if qp is None:
+                    qp = cls(len(q.g), 0, len(q.C), settings, box=True)
+                    qp.init(q.H, q.g, None, None, q.C, q.l, q.u, q.lb, q.ub)
+                else:
+                    qp.update(H=q.H, g=q.g, C=q.C, l=q.l, u=q.u, update_preconditioner=update_preconditioner)
+                qp.solve()
+                us.append((time.perf_counter_ns() - t0) * 1e-3)
+                xs.append(np.array(qp.x[:18]))
+                its.append(qp.iterations)
+            passes.append(np.array(us[1:]))
+        return {"passes": passes, "u0": xs, "it": float(np.mean(its))}
+
+    def extra(**options):
+        return dataclasses.replace(base, extra=options)
+
+    variants = [
+        ("ProxQp (Python binding), the HROM MPC's settings", ProxQp, base, False),
+        ("CompiledQp, the same", CompiledQp, base, False),
+        ("CompiledQp, update_preconditioner=True", CompiledQp, base, True),
+        ("CompiledQp, default_mu_in=1e-2 (ProxSuite's 1e-1)", CompiledQp, extra(default_mu_in=1e-2), False),
+        ("CompiledQp, default_mu_in=1e-3", CompiledQp, extra(default_mu_in=1e-3), False),
+        ("CompiledQp, no infeasibility checks (frequence 1e9)", CompiledQp,
+         extra(frequence_infeasibility_check=10**9), False),
+        ("ProxQp, eps_abs=1e-10", ProxQp, dataclasses.replace(base, eps_abs=1e-10), False),
+        ("CompiledQp, eps_abs=1e-10", CompiledQp, dataclasses.replace(base, eps_abs=1e-10), False),
+    ]  # fmt: skip
+    print(f"HROM MPC QPs ({len(qps)}) through ProxQp and CompiledQp ...", flush=True)
+    results = [(name, run(cls, st, up)) for name, cls, st, up in variants]
+    ref = results[0][1]["u0"]
+    lines = [
+        f"## The HROM MPC's QPs: ProxQp and CompiledQp ({len(qps)} QPs of a 3 s run; 36 variables, 58 rows, "
+        "a box; update + warm solve + certificate)",
+        "",
+        "u_0: the first block's 18 inputs (N); exact: DAQP at 1e-12. Medians over 5 passes; us.",
+        "",
+        "| variant | median | p99 | iterations mean | max abs(u_0 - exact) | max abs(u_0 - ProxQp's) |",
+        "| --- | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, r in results:
+        med, p99 = _summary(r["passes"])
+        de = max(float(np.abs(a - e[:18]).max()) for a, e in zip(r["u0"], exact, strict=True))
+        dr = max(float(np.abs(a - b).max()) for a, b in zip(r["u0"], ref, strict=True))
+        lines.append(f"| {name} | {med:.0f} | {p99:.0f} | {r['it']:.2f} | {de:.1e} | {dr:.1e} |")
+    lines += [
+        "",
+        "At eps_abs = 1e-8 every answer is within the tolerance of the exact one and the variants agree to "
+        "that (not to 1e-9 N: two solvers stopping at 1e-8 differ by up to it).",
+        "",
+    ]
+    return lines
+
+
 # ---------------------------------------------------------------------------------- main
 def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -411,8 +699,11 @@ def main() -> None:
     exact = exact_solutions(qps)
     relin = run.log["relinearised"].astype(bool)
 
+    lines += side_by_side(run, qps, exact, relin)
+
     print("wair MPC steps ...", flush=True)
     w = wair_steps(run, exact)
+    wp = wair_steps(run, exact, engine="python")
     ws = wair_steps(run, exact, qp_form="sparse")
 
     def ok(value, target):
@@ -424,7 +715,11 @@ def main() -> None:
         "| qp_form | median | p99 | max | mean | iterations mean / max | max abs(u_0 - exact), N | 1st |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
-    for name, r in (("dense (default)", w), ("sparse", ws)):
+    for name, r in (
+        ("dense, compiled (default)", w),
+        ("dense, python (the reference)", wp),
+        ("sparse (python)", ws),
+    ):
         lines.append(
             f"| {name} | {r['median']:.1f} | {r['p99']:.1f} | {r['max']:.0f} | {r['mean']:.1f} | "
             f"{r['it_mean']:.2f} / {r['it_max']} | {r['err']:.1e} | {r['first']:.0f} |"
@@ -507,6 +802,7 @@ def main() -> None:
     lines += ["", "Plot: `benchmarks/results/mpc_horizon.png`.", ""]
     print("hard cases ...", flush=True)
     lines += hard_cases()
+    lines += hrom_qp_options()
     text = "\n".join(lines)
     (RESULTS / "mpc.md").write_text(text, encoding="utf-8")
     print(text)

@@ -1,13 +1,15 @@
-"""ProxSuite once (wair.control.qp): settings, the status vocabulary, warm -> cold retry, the exact rescue."""
+"""ProxSuite once (wair.control.qp): settings, the status vocabulary, warm -> cold retry, the exact
+rescue; and the same policy compiled (CompiledQp) against ProxQp."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import scipy.sparse as sps
+from proxsuite import proxqp
 
 from wair.control.contact import ForceDistribution, ThrustAllocator
-from wair.control.qp import STATUSES, ProxQp, QpSettings, solve_exact
+from wair.control.qp import STATUSES, CompiledQp, ProxQp, QpSettings, solve_exact
 
 quadprog = pytest.importorskip("quadprog")
 
@@ -157,3 +159,93 @@ def test_certificate_rejects_a_wrong_sign():
     assert z[active] > 1e-3
     z[active] = -z[active]
     assert not qp._certificate.holds()
+
+
+# ---------------------------------------------------------------------------------- CompiledQp
+def _sequence(qp, h, g, c, lo, hi, lb, ub) -> list:
+    """(status, iterations, exact, x) of a warm-started sequence: init, then g, H and the rows change."""
+    out = []
+    qp.init(h, g, None, None, c, lo, hi, lb, ub)
+    for k in range(6):
+        if k:
+            qp.update(
+                H=h + 0.1 * k * np.eye(6), g=g * (1 + 0.3 * k), C=c * (1 + 0.01 * k), u=hi * (1 + 0.1 * k)
+            )
+        out.append((qp.solve(), qp.iterations, qp.exact, np.array(qp.x)))
+    return out
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [QpSettings(), QpSettings(max_iter=1, max_iter_in=1),
+     QpSettings(max_iter=1000, warm_max_iter=1, rescue=False),
+     QpSettings(duality_gap_rel=1e-12, cold_guess="none", extra={"default_mu_in": 1e-2})],
+)  # fmt: skip
+def test_compiled_qp_is_proxqp(settings):
+    """The same statuses, iterations, rescues and solutions (to rounding) as ProxQp, and exact ones."""
+    for seed in range(4):
+        data = h, g, c, lo, hi, lb, ub = _box_qp(seed)
+        want = _sequence(ProxQp(6, 0, 6, settings, box=True), *data)
+        got = _sequence(CompiledQp(6, 0, 6, settings, box=True), *data)
+        for (s1, i1, e1, x1), (s2, i2, e2, x2) in zip(want, got, strict=True):
+            assert (s2, i2, e2) == (s1, i1, e1)
+            np.testing.assert_allclose(x2, x1, rtol=0, atol=1e-9)
+        assert got[0][0] == "solved"
+        np.testing.assert_allclose(got[0][3], _quadprog(h, g, c, hi, lb, ub), atol=1e-7)
+
+
+def test_compiled_qp_with_equalities_and_its_certificate():
+    h, g, c, lo, hi, lb, ub = _box_qp(3)
+    a, b = np.ones((1, 6)), np.array([0.5])
+    qp = CompiledQp(6, 1, 6, QpSettings(), box=True)
+    qp.init(h, g, a, b, c, lo, hi, lb, ub)
+    assert qp.solve() == "solved" and not qp.exact
+    np.testing.assert_allclose(qp.x, _quadprog(h, g, c, hi, lb, ub, a, b), atol=1e-7)
+    # ProxSuite stopping early (a loose tolerance, large penalties) says solved; the certificates do not
+    loose = QpSettings(eps_abs=1.0, rescue=False, extra={"default_mu_in": 1.0, "default_rho": 1.0})
+    for seed, want in ((0, "uncertified"), (1, "uncertified"), (2, "solved")):
+        h, g, c, lo, hi, lb, ub = _box_qp(seed)
+        for cls in (ProxQp, CompiledQp):
+            q = cls(6, 0, 6, loose, box=True)
+            q.init(h, 100.0 * g, None, None, c, lo, hi, lb, ub)
+            assert q.solve() == want, (cls.__name__, seed)
+
+
+def test_compiled_qp_keeps_one_read_only_view():
+    h, g, c, lo, hi, lb, ub = _box_qp(5)
+    qp = CompiledQp(6, 0, 6, QpSettings(rescue=False), box=True)
+    qp.init(h, g, None, None, c, lo, hi, lb, ub)
+    view = qp.x
+    for k in range(3):
+        qp.update(g=g * (1 + k))
+        assert qp.solve() == "solved" and qp.x is view
+        np.testing.assert_allclose(view, _quadprog(h, g * (1 + k), c, hi, lb, ub), atol=1e-7)
+    assert not view.flags.writeable
+    with pytest.raises(RuntimeError, match="CompiledQp.solve_exact"):
+        qp.solve_exact()
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [(lambda: CompiledQp(6, 0, 6, QpSettings(), sparse=True), "sparse"),
+     (lambda: CompiledQp(6, 0, 6, QpSettings(extra={"max_iter_in": 2.5})), "max_iter_in"),
+     (lambda: CompiledQp(6, 0, 6, QpSettings(extra={"verbose": "no"})), "verbose"),
+     (lambda: CompiledQp(6, 0, 6, QpSettings(), box=True).update(rho=1.0), "rho")],
+)  # fmt: skip
+def test_compiled_qp_refuses(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_settings_for_proxsuite_and_for_the_compiled_solver():
+    extra = {"merit_function_type": proxqp.MeritFunctionType.PDAL, "eps_abs": 1e-7}
+    s = QpSettings(eps_abs=1e-8, max_iter=7, max_iter_in=3, warm_max_iter=2, duality_gap_rel=1e-12,
+                   cold_guess="none", extra=extra)  # fmt: skip
+    names = s.proxsuite()
+    assert names["eps_abs"] == 1e-7 and names["eps_duality_gap_abs"] == 1e-8 and names["max_iter_in"] == 3
+    probe = proxqp.dense.QP(1, 0, 0).settings
+    for name, value in names.items():
+        setattr(probe, name, value)  # every name is ProxSuite's, every value one it takes
+    cold, max_iter, warm, tol, pairs = s.compiled()
+    assert (cold, max_iter, warm, tol) == (0, 7, 2, 1e-8)
+    assert dict(pairs)["merit_function_type"] == 1.0 and dict(pairs)["check_duality_gap"] == 1.0

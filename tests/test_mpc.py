@@ -45,7 +45,7 @@ def test_zoh_matches_discretise_affine(vlip, x, u, dt):
 
 def _cost(mpc: Mpc, x0, x_ref, x_cop, plan) -> float:
     """||Z - Z_ref||_Q^2 + ||U - U_hold||_R^2 by stepping the discrete model, written independently."""
-    f, g, gd = mpc._model.fggd
+    f, g, gd = mpc.model.fggd
     c = mpc.config
     q = np.array([c.q_position, c.q_velocity])
     r = np.array([c.r_lambda_x, c.r_lambda_y])
@@ -69,7 +69,7 @@ def test_condensed_qp_is_the_cost(vlip, discretisation, about, horizon):
     mpc = Mpc(vlip, horizon=horizon, discretisation=discretisation, linearise_about=about)
     x0, x_cop = np.array([1.234, 0.31]), 1.3
     x_ref = _ref(1.24, 0.35, horizon, mpc.config.dt)
-    mpc._u_last = (2.0, 17.0)  # a linearisation point with lambda_y != lambda_min
+    mpc.reset(last_force=(2.0, 17.0))  # a linearisation point with lambda_y != lambda_min
     mpc.solve(x0, x_ref, x_cop)
     qp = mpc.qp()
     rng = np.random.default_rng(1)
@@ -86,7 +86,7 @@ def test_model_is_the_generated_linearisation(vlip):
     x0 = np.array([0.52, 0.2])
     res = mpc.solve(x0, _ref(0.52, 0.2, 5, 0.01), 0.5)
     f, g, gd = vlip.discretise(0.01, "euler", x0=np.array([0.0, 0.2]), u0=np.array([0.0, 5.0]), x_cop=0.0)
-    for got, want in zip(mpc._model.fggd, (f, g, gd), strict=True):
+    for got, want in zip(mpc.model.fggd, (f, g, gd), strict=True):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
     # and the plan's predicted states follow the same recursion
     pred = mpc.predict(x0, res.plan, 0.5)

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from ..dynamics.vlip import Vlip, discretise_affine, zoh
-from .qp import QpData, solve_exact
+from .qp import SOLVED, QpData, solve_exact
 
 
 @dataclass
@@ -275,6 +275,11 @@ class PredictionModels:
             return zoh(a, b, c, self.dt)
         return discretise_affine(a, b, c, self.dt, "euler")
 
+    @property
+    def grid_models(self) -> dict[int, Model]:
+        """The "cop" grid's models built so far, by grid index (a copy of the mapping)."""
+        return dict(self._grid)
+
     def key(self, lambda_y: float) -> int:
         """The grid index nearest ``lambda_y`` (N)."""
         return int(round(lambda_y / self.grid))
@@ -332,6 +337,26 @@ class PredictionModels:
         if not (np.isfinite(model.hess).all() and np.isfinite(model.m).all()):
             return None
         return model.hess, model.m
+
+    def rescue(
+        self, model: Model, limits: ForceLimits, w: np.ndarray | None, g: np.ndarray | None, eps: float
+    ) -> tuple[str, np.ndarray, int]:
+        """(status, U, iterations) of the exact active-set solve of the condensed QP of ``model``
+        (either form) under ``limits``; ``g`` its linear term if known, else M w; ``eps`` DAQP's
+        tolerance (N). "unsolved" if that fails too (the QP is feasible: only data beyond double
+        precision's reach get here), "overflow" if g is not finite."""
+        condensed = self.condensed(model)
+        nan = np.full(len(limits.lb), np.nan)
+        if condensed is None:
+            return "unsolved", nan, 0
+        hess, m = condensed
+        if g is None:
+            with np.errstate(over="ignore", invalid="ignore"):
+                g = m @ w
+        if not np.isfinite(g).all():
+            return "overflow", nan, 0
+        x, status, iterations = limits.solve_exact(hess, g, eps)
+        return (status if status == SOLVED else "unsolved"), x, iterations
 
     def _fill_sparse(self, model: Model) -> None:
         model.a, model.b, model.mb = self.condensing.uncondensed(*model.fggd)

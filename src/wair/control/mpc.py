@@ -26,8 +26,10 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   model error is the bilinear remainder xi (lambda_y - lambda_y,lin) / (m y0) of eq. 12, zero
   while the normal force stays at the point. The model is re-linearised at the first solve and
   whenever the applied lambda_y has drifted by more than ``relinearise_dlambda`` (5 N) from the
-  point; for a stride s the remainder is then at most (s/2)(dlambda + grid/2)/(m y0), 0.17
-  m/s^2 with the defaults (measured: the tracking is the same as re-linearising every step).
+  point (by 1e-9 N more: a force on its bound exactly that far from a grid point, as lambda_min
+  is from lambda_min + 5 N, is a tie that rounding would decide); for a stride s the remainder
+  is then at most (s/2)(dlambda + grid/2)/(m y0), 0.17 m/s^2 with the defaults (measured: the
+  tracking is the same as re-linearising every step).
   As the model is a function of lambda_y,lin alone, the condensed QP of every grid point is
   built once (at construction for horizons up to ``SMALL_HORIZON``, about 4 ms; else on first
   use) and re-linearising costs a Hessian update in the solver only. ``linearise_about="state"``
@@ -88,6 +90,13 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   1e300) gives "overflow". ProxSuite's iteration budget is ``max_iter`` outer times
   ``max_iter`` inner iterations. Data of the wrong type or shape (complex, text, bool, object, a
   string or None for x_cop) is refused with a ValueError naming the argument.
+- Engines (``engine``): "compiled", the default of the dense form, runs the whole step (the
+  checks, re-linearising, g = M w, ProxSuite's warm-started solve and cold retry, the
+  certificate, admissibility, the fallback) in C++ (``compiled/wair_mpc.h``, ProxSuite compiled
+  from the headers of its wheel: the C API a robot's controller links), and only the models and
+  the DAQP rescue, when the step asks for them, in Python; "python" (the only one of the sparse
+  form) is the reference, the same rules in Python over ProxSuite's Python binding. They agree
+  to rounding: u_0 within 1e-9 N, the same statuses and fallbacks (tests/test_mpc_compiled.py).
 - Threads: an ``Mpc`` is one controller's state (warm start, last force, last plan).
   :meth:`Mpc.solve`, :meth:`Mpc.reset`, :meth:`Mpc.qp` and :meth:`Mpc.predict` hold a lock,
   so calls from several threads are serialised and each returns the right answer for the
@@ -102,6 +111,7 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -111,8 +121,10 @@ import numpy as np
 import scipy.sparse as sps
 
 from ..dynamics.vlip import Vlip
+from . import _mpc
 from .condensing import Condensing, ForceLimits, Model, PredictionModels, rollout
 from .mpc_config import (
+    ENGINES,
     LAMBDA_GRID,
     LAMBDA_MIN,
     LAMBDA_X_MAX,
@@ -128,16 +140,23 @@ from .mpc_config import (
     RELINEARISE_DX,
     SMALL_HORIZON,
     MpcConfig,
+    real_array,
+    real_number,
+    solve_arguments,
 )  # fmt: skip
 from .qp import SOLVED, ProxQp, QpData
 
 # The settings' names are re-exported: a scenario builds its defaults from them.
 __all__ = [
-    "LAMBDA_GRID", "LAMBDA_MIN", "LAMBDA_X_MAX", "LAMBDA_Y_MAX", "LINEARISE_ABOUT", "MAX_HORIZON",
-    "Q_POSITION", "Q_VELOCITY", "QP_FORMS", "R_LAMBDA_X", "R_LAMBDA_Y", "RELINEARISE_DLAMBDA",
-    "RELINEARISE_DX", "SMALL_HORIZON", "Mpc", "MpcConfig", "MpcResult", "QpData",
+    "ENGINES", "LAMBDA_GRID", "LAMBDA_MIN", "LAMBDA_X_MAX", "LAMBDA_Y_MAX", "LINEARISE_ABOUT",
+    "MAX_HORIZON", "Q_POSITION", "Q_VELOCITY", "QP_FORMS", "R_LAMBDA_X", "R_LAMBDA_Y",
+    "RELINEARISE_DLAMBDA", "RELINEARISE_DX", "SMALL_HORIZON", "Mpc", "MpcConfig", "MpcResult", "QpData",
 ]  # fmt: skip
 _HUGE = 1e300  # QP data beyond it would overflow float64 in the solvers' products: "overflow"
+_DRIFT_TIE = 1e-9  # N: a drift of lambda_y within it of relinearise_dlambda is none (module docstring)
+Step = tuple[
+    np.ndarray, str, int, np.ndarray, str, bool
+]  # (u0, status, iterations, plan, fallback, relinearised)
 
 
 @dataclass
@@ -172,30 +191,26 @@ class Mpc:
             raise ValueError(f"vlip: expected a wair.Vlip, got {type(vlip).__name__}")
         self.config = c = MpcConfig(horizon, dt, mu, **keywords)
         self.vlip, self.horizon = vlip, c.horizon
-        n, nu = c.horizon, 2 * c.horizon
+        n = c.horizon
         k_hold = c.lambda_min / vlip.params.vlip_height
         q, r = (c.q_position, c.q_velocity), (c.r_lambda_x, c.r_lambda_y)
-        self._condensing = Condensing(n, c.dt, q, r, k_hold)
-        self._limits = ForceLimits.build(n, c.mu, c.lambda_min, c.lambda_x_max, c.lambda_y_max)
-        self._models = models = PredictionModels(
-            vlip, self._condensing, c.discretisation, c.dt, c.qp_form == "dense", c.lambda_grid
+        condensing = Condensing(n, c.dt, q, r, k_hold)
+        limits = ForceLimits.build(n, c.mu, c.lambda_min, c.lambda_x_max, c.lambda_y_max)
+        models = PredictionModels(
+            vlip, condensing, c.discretisation, c.dt, c.qp_form == "dense", c.lambda_grid
         )
-        self._cop, self._dense = c.linearise_about == "cop", c.qp_form == "dense"
-        self._infeasible = c.infeasible
-        self._dx = c.relinearise_dx if not self._cop else math.inf
+        cop = c.linearise_about == "cop"
         # In "cop" mode the models of up to 400 grid points from lambda_min are built at once
         # (about 4 ms) for horizons up to SMALL_HORIZON, else on first use.
-        prebuild = self._cop and n <= SMALL_HORIZON and not c.infeasible
+        prebuild = cop and n <= SMALL_HORIZON and not c.infeasible
         top = min(c.lambda_y_max, c.lambda_min + 400 * c.lambda_grid) if prebuild else None
-        if not models.start(c.lambda_min, top, self._cop).finite:
+        if not models.start(c.lambda_min, top, cop).finite:
             raise ValueError(
                 f"horizon, dt: the prediction over {n} steps of {c.dt:g} s overflows float64 "
                 "(the pendulum diverges over it); shorten the horizon or the step"
             )
-        self._qp_settings = c.qp_settings()
-        self._w = np.empty(nu + 4)  # the linear term is g = M w, w = [x_0, Z_ref, x_cop, 1]
-        self._w[-1] = 1.0
-        self._ref_shape = (n, 2)
+        self._engine = (_Compiled if c.engine == "compiled" else _Reference)(c, condensing, limits, models)
+        self._step = self._engine.step
         self._lock = threading.Lock()
         self.reset()
 
@@ -205,51 +220,106 @@ class Mpc:
             raise ValueError(f"config: expected a wair.control.mpc.MpcConfig, got {type(config).__name__}")
         return cls(vlip, **config.keywords())
 
-    def reset(self) -> None:
-        """Forget the warm start, the linearisation point, the last plan and the last force."""
+    def reset(self, last_force=None) -> None:
+        """Forget the warm start, the linearisation point and the last plan; the last applied force
+        becomes ``last_force`` ([lambda_x, lambda_y], N, finite; None: [0, lambda_min])."""
+        force = (0.0, self.config.lambda_min)
+        if last_force is not None:
+            f = real_array("last_force", last_force, (2,), "[lambda_x, lambda_y] (N)").astype(float)
+            if not np.isfinite(f).all():
+                raise ValueError(f"last_force: expected finite forces (N), got {last_force!r}")
+            force = (float(f[0]), float(f[1]))
         with self._lock:
-            self._qp = None
-            self._xi_lin = math.nan  # COP-frame position of the linearisation point, m
-            self._ly_lin = math.nan  # lambda_y of the linearisation point, N
-            self._u_last = (0.0, self.config.lambda_min)  # last applied force
-            self._plan = None  # last successful plan, (horizon, 2)
-            self._plan_age = 0  # steps since that plan was computed
-            self._g = None
-            self._model = None  # the current linearisation (condensing.Model)
+            self._engine.reset(force)
 
-    # ------------------------------------------------------------------ step
     def solve(self, x0: np.ndarray, x_ref: np.ndarray, x_cop: float) -> MpcResult:
         """One MPC step from state ``x0`` (m, m/s) toward ``x_ref`` ((horizon, 2)) about ``x_cop`` (m)."""
         with self._lock:
             t0 = time.perf_counter_ns()
-            w = _load(self._w, x0, x_ref, x_cop, self._ref_shape)
-            status, iterations, relin, plan, fallback = self._step(w)
-            if status == SOLVED:
-                self._plan, self._plan_age = plan, 0
-                lx, ly = float(plan[0, 0]), float(plan[0, 1])
-                plan = plan.copy()
-            else:
-                lx, ly, fallback = self._fallback()
-                plan = np.full(self._ref_shape, np.nan)
-            self._u_last = (lx, ly)
+            u0, status, iterations, plan, fallback, relinearised = self._step(x0, x_ref, x_cop)
             t = (time.perf_counter_ns() - t0) * 1e-3
-        return MpcResult(np.array([lx, ly]), status, iterations, t, plan, fallback, relin)
+        return MpcResult(u0, status, iterations, t, plan, fallback, relinearised)
 
-    def _step(self, w: np.ndarray) -> tuple[str, int, bool, np.ndarray | None, str]:
+    @property
+    def model(self) -> Model | None:
+        """The current linearisation (its point, discrete model and QP data); None before a solve."""
+        return self._engine.model
+
+    def qp(self) -> QpData:
+        """Copies of the QP data of the last solve (for reference solves and benchmarks)."""
+        with self._lock:
+            return self._engine.qp()
+
+    def predict(self, x0: np.ndarray, plan: np.ndarray, x_cop: float) -> np.ndarray:
+        """States X_1..X_N (slope frame, (horizon, 2)) that the current model predicts for ``plan``
+        ((horizon, 2), N) from ``x0`` (m, m/s) about ``x_cop`` (m)."""
+        x = real_array("x0", x0, (2,), "[x_com, xdot_com] (m, m/s)").astype(float)
+        plan = real_array("plan", plan, (self.horizon, 2), "a force [lambda_x, lambda_y] (N) per step")
+        x_cop = real_number("x_cop", x_cop, "the COP (m)")
+        with self._lock:
+            if self._engine.model is None:
+                raise RuntimeError("Mpc.predict: no model yet; call solve first")
+            fggd = self._engine.model.fggd
+        out = rollout(fggd, x - [x_cop, 0.0], plan.astype(float))
+        out[:, 0] += x_cop
+        return out
+
+
+class _Reference:
+    """The step in Python over ProxSuite's Python binding (``engine="python"``): the reference."""
+
+    def __init__(
+        self, config: MpcConfig, condensing: Condensing, limits: ForceLimits, models: PredictionModels
+    ):
+        self.config, self._condensing, self._limits, self._models = config, condensing, limits, models
+        n = config.horizon
+        self._cop, self._dense = config.linearise_about == "cop", config.qp_form == "dense"
+        self._dx = config.relinearise_dx if not self._cop else math.inf
+        self._qp_settings = config.qp_settings()
+        self._w = np.empty(2 * n + 4)  # the linear term is g = M w, w = [x_0, Z_ref, x_cop, 1]
+        self._w[-1] = 1.0
+        self._shape = (n, 2)
+
+    def reset(self, last_force: tuple[float, float]) -> None:
+        self._qp = None
+        self._xi_lin = math.nan  # COP-frame position of the linearisation point, m
+        self._ly_lin = math.nan  # lambda_y of the linearisation point, N
+        self._u_last = last_force  # last applied force
+        self._plan = None  # last successful plan, (horizon, 2)
+        self._plan_age = 0  # steps since that plan was computed
+        self._g = None
+        self.model = None  # the current linearisation (condensing.Model)
+
+    def step(self, x0, x_ref, x_cop) -> Step:
+        x0, x_ref, x_cop = solve_arguments(x0, x_ref, x_cop, self._shape)
+        w, nu = self._w, 2 * self.config.horizon
+        w[0:2], w[2 : 2 + nu], w[2 + nu] = x0, x_ref.reshape(nu), x_cop
+        status, iterations, relin, plan, fallback = self._solve(w)
+        if status == SOLVED:
+            self._plan, self._plan_age = plan, 0
+            lx, ly = float(plan[0, 0]), float(plan[0, 1])
+            plan = plan.copy()
+        else:
+            lx, ly, fallback = self._fallback()
+            plan = np.full(self._shape, np.nan)
+        self._u_last = (lx, ly)
+        return np.array([lx, ly]), status, iterations, plan, fallback, relin
+
+    def _solve(self, w: np.ndarray) -> tuple[str, int, bool, np.ndarray | None, str]:
         """(status, iterations, relinearised, plan or None, "" or "active_set") of the QP of ``w``."""
         c = self.config
-        if self._infeasible:
+        if c.infeasible:
             return "infeasible_bounds", 0, False, None, ""
         # NaN or inf anywhere in the data (a solver would spin on it). hypot neither overflows
         # nor warns (w @ w overflows beyond ~1e154 m); this is the hot path, hence no np.isfinite.
         size = math.hypot(*w.tolist())
         if not math.isfinite(size) and not np.isfinite(w).all():
             return "not_finite", 0, False, None, ""
-        nu = 2 * self.horizon
+        nu = 2 * c.horizon
         xi0 = float(w[0]) - float(w[2 + nu])
         # The point is NaN before the first solve, so "not <=" is True then.
         relin = not (
-            abs(self._u_last[1] - self._ly_lin) <= c.relinearise_dlambda
+            abs(self._u_last[1] - self._ly_lin) <= c.relinearise_dlambda + _DRIFT_TIE
             and (self._dx == math.inf or abs(xi0 - self._xi_lin) <= self._dx)
         )
         if relin and not self._relinearise(xi0):
@@ -273,13 +343,13 @@ class Mpc:
             qp.forget()  # the next solve starts cold: a failed iterate is no warm start
             if c.active_set_rescue and not qp.exact:  # (a rescued solve has nothing left to rescue)
                 g = self._g if self._dense else None
-                status, x, more = _rescue(self._models, self._model, self._limits, w, g, self.config.eps_abs)
+                status, x, more = self._models.rescue(self.model, self._limits, w, g, c.eps_abs)
                 iterations += more
                 ok = status == SOLVED and self._admissible(float(x[0]), float(x[1]))
                 fallback = "active_set"
         if status == SOLVED and not ok:
             status = "not_finite" if not math.isfinite(float(x[0]) + float(x[1])) else "constraint_violation"
-        plan = x[:nu].reshape(self._ref_shape).copy() if ok else None  # ProxSuite's x is a view
+        plan = x[:nu].reshape(self._shape).copy() if ok else None  # ProxSuite's x is a view
         return status, iterations, relin, plan, fallback if ok else ""
 
     def _relinearise(self, xi0: float) -> bool:
@@ -289,7 +359,7 @@ class Mpc:
         model = self._models.on_grid(ly) if self._cop else self._models.at(xi0, ly)
         if not model.finite:
             return False
-        self._model = model
+        self.model = model
         self._xi_lin, self._ly_lin = model.xi, model.ly
         if self._dense:
             self._H, self._M = model.hess, model.m
@@ -302,7 +372,7 @@ class Mpc:
         return True
 
     def _new_qp(self) -> ProxQp:
-        nu, lim = 2 * self.horizon, self._limits
+        nu, lim = 2 * self.config.horizon, self._limits
         if self._dense:
             qp = ProxQp(nu, 0, nu, self._qp_settings, box=True)
             qp.init(self._H, self._g, None, None, lim.cone, lim.cone_l, lim.cone_u, lim.lb, lim.ub)
@@ -320,98 +390,109 @@ class Mpc:
     def _fallback(self) -> tuple[float, float, str]:
         """The defined action when the step has no admissible u_0 (see the module docstring)."""
         self._plan_age += 1
-        if self._plan is not None and self._plan_age < self.horizon:
+        if self._plan is not None and self._plan_age < self.config.horizon:
             u, kind = self._plan[self._plan_age], "plan"
         else:
             u, kind = self._u_last, "hold"
         return (*self._limits.project(float(u[0]), float(u[1])), kind)
 
-    # ------------------------------------------------------------------ introspection
     def qp(self) -> QpData:
-        """Copies of the QP data of the last solve (for reference solves and benchmarks)."""
-        with self._lock:
-            if self._g is None:
-                raise RuntimeError("Mpc.qp: no QP yet; call solve first")
-            if self._dense:
-                return self._limits.condensed(self._H.copy(), self._g.copy())
-            h = np.diag(np.concatenate([self._condensing.r, self._condensing.q]))
-            return self._limits.uncondensed(h, self._g.copy(), self._model.a.copy(), self._b_eq.copy())
+        if self._g is None:
+            raise RuntimeError("Mpc.qp: no QP yet; call solve first")
+        if self._dense:
+            return self._limits.condensed(self._H.copy(), self._g.copy())
+        h = np.diag(np.concatenate([self._condensing.r, self._condensing.q]))
+        return self._limits.uncondensed(h, self._g.copy(), self.model.a.copy(), self._b_eq.copy())
 
-    def predict(self, x0: np.ndarray, plan: np.ndarray, x_cop: float) -> np.ndarray:
-        """States X_1..X_N (slope frame, (horizon, 2)) that the current model predicts for ``plan``
-        ((horizon, 2), N) from ``x0`` (m, m/s) about ``x_cop`` (m)."""
-        x = _real_array("x0", x0, (2,), "[x_com, xdot_com] (m, m/s)").astype(float)
-        plan = _real_array("plan", plan, self._ref_shape, "a force [lambda_x, lambda_y] (N) per step")
-        x_cop = _real_number("x_cop", x_cop, "the COP (m)")
-        with self._lock:
-            if self._model is None:
-                raise RuntimeError("Mpc.predict: no model yet; call solve first")
-            fggd = self._model.fggd
-        out = rollout(fggd, x - [x_cop, 0.0], plan.astype(float))
-        out[:, 0] += x_cop
+
+class _Compiled:
+    """The step in C++ (``engine="compiled"``: ``wair.control._mpc.VlipStep`` over
+    ``compiled/wair_mpc.h``); here, only what the step asks for: the arguments checked and
+    converted when they are not float64 arrays and a float, the models (built by
+    ``PredictionModels``: the grid built at construction given at once, the others on first use)
+    and the exact rescue (DAQP)."""
+
+    def __init__(
+        self, config: MpcConfig, condensing: Condensing, limits: ForceLimits, models: PredictionModels
+    ):
+        self.config, self._limits, self._models = config, limits, models
+        self._cop, self._shape = config.linearise_about == "cop", (config.horizon, 2)
+        self._core = _mpc.VlipStep(*config.compiled())
+        self._given: dict[int, Model] = {}  # the models given to the core, by key
+        self._serial = 0  # the key of the last model about a state (linearise_about="state")
+        for key, model in models.grid_models.items():  # the grid built so far: no request on the hot path
+            self._give(key, model)
+
+    def reset(self, last_force: tuple[float, float]) -> None:
+        self._core.reset(*last_force)
+        self._key, self.model = -1, None
+
+    def step(self, x0, x_ref, x_cop) -> Step:
+        out = self._core.step(x0, x_ref, x_cop)
+        if type(out) is not tuple:
+            return self._answer(out, x0, x_ref, x_cop)
+        if out[5]:  # re-linearised: the model in use may have changed
+            self._sync()
         return out
 
+    def _answer(self, request: int | None, x0, x_ref, x_cop) -> Step:
+        """The step after answering ``request``: None (the arguments to check and convert), a
+        model to give (NEED_MODEL), then an exact solve (NEED_RESCUE)."""
+        if request is None:
+            x0 = real_array("x0", x0, (2,), "[x_com, xdot_com] (m, m/s)").astype(float)
+            x_ref = real_array("x_ref", x_ref, self._shape, "a state [x_com, xdot_com] per step").astype(
+                float
+            )
+            x_cop = x_cop if type(x_cop) is float else real_number("x_cop", x_cop, "the COP (m)")
+            request = self._core.step(x0, x_ref, x_cop)
+        if request == _mpc.NEED_MODEL:
+            key, xi, ly = self._core.request()
+            if self._cop:
+                self._give(key, self._models.on_grid(ly))
+            else:
+                self._serial += 1
+                self._given = {k: m for k, m in self._given.items() if k == self._key}
+                self._give(self._serial, self._models.at(xi, ly))
+            request = self._core.step(x0, x_ref, x_cop)
+        self._sync()
+        if request == _mpc.NEED_RESCUE:
+            g, c = self._core.linear_term(), self.config
+            request = self._core.resume(*self._models.rescue(self.model, self._limits, None, g, c.eps_abs))
+        if type(request) is not tuple:
+            raise RuntimeError(f"Mpc.solve: the compiled step asked again ({request}) after its answer")
+        return request
 
-def _rescue(
-    models: PredictionModels,
-    model: Model,
-    limits: ForceLimits,
-    w: np.ndarray,
-    g: np.ndarray | None,
-    eps: float,
-) -> tuple[str, np.ndarray, int]:
-    """(status, U, iterations) of the exact active-set solve of the condensed QP of ``model``
-    (either form; ``g`` its linear term if known, else M w); "unsolved" if that fails too (the QP
-    is feasible: only data beyond double precision's reach get here)."""
-    condensed = models.condensed(model)
-    nan = np.full(len(limits.lb), np.nan)
-    if condensed is None:
-        return "unsolved", nan, 0
-    hess, m = condensed
-    if g is None:
-        with np.errstate(over="ignore", invalid="ignore"):
-            g = m @ w
-    if not np.isfinite(g).all():
-        return "overflow", nan, 0
-    x, status, iterations = limits.solve_exact(hess, g, eps)
-    return (status if status == SOLVED else "unsolved"), x, iterations
+    def _give(self, key: int, model: Model) -> None:
+        hess, m = (model.hess, model.m) if model.finite else (np.full_like(model.hess, np.nan), model.m)
+        self._core.set_model(key, model.xi, model.ly, hess, m)
+        self._given[key] = model
 
+    def _sync(self) -> None:
+        key = self._core.model_key()
+        if key != self._key:
+            self._key, self.model = key, self._given.get(key)
 
-# ---------------------------------------------------------------------- argument checks
-def _load(w: np.ndarray, x0, x_ref, x_cop, shape: tuple) -> np.ndarray:
-    """``w`` = [x0, x_ref (flattened), x_cop, 1] from checked arguments (ValueError naming the
-    bad one). The checks' fast path (float arrays of the right shape, a float) is inline: hot path."""
-    nu = 2 * shape[0]
-    if not (type(x0) is np.ndarray and x0.dtype.kind == "f" and x0.shape == (2,)):
-        x0 = _real_array("x0", x0, (2,), "[x_com, xdot_com] (m, m/s)")
-    if not (type(x_ref) is np.ndarray and x_ref.dtype.kind == "f" and x_ref.shape == shape):
-        x_ref = _real_array("x_ref", x_ref, shape, "a state [x_com, xdot_com] per step")
-    w[0:2] = x0
-    w[2 : 2 + nu] = x_ref.reshape(nu)
-    w[2 + nu] = x_cop if type(x_cop) is float else _real_number("x_cop", x_cop, "the COP (m)")
-    return w
-
-
-def _real_array(name: str, value, shape: tuple, what: str) -> np.ndarray:
-    """``value`` as an array of real numbers (integer or floating dtype, not bool) of ``shape``."""
-    try:
-        a = np.asarray(value)
-    except (ValueError, TypeError) as e:
-        raise ValueError(
-            f"{name}: expected real numbers of shape {shape}, {what}; got {value!r} ({e})"
-        ) from None
-    if a.dtype.kind not in "fiu":
-        raise ValueError(f"{name}: expected real numbers of shape {shape}, {what}; got dtype {a.dtype}")
-    if a.shape != shape:
-        raise ValueError(f"{name}: expected shape {shape}, {what}; got {a.shape}")
-    return a
+    def qp(self) -> QpData:
+        g = self._core.linear_term()
+        if g is None:
+            raise RuntimeError("Mpc.qp: no QP yet; call solve first")
+        return self._limits.condensed(self.model.hess.copy(), g)
 
 
-def _real_number(name: str, value, what: str) -> float:
-    """``value`` as a float: a Python or NumPy real number or a 0-d real array, not bool."""
-    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-    if not ok and isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "fiu":
-        ok = True
-    if not ok:
-        raise ValueError(f"{name}: expected a real number, {what}; got {value!r} ({type(value).__name__})")
-    return float(value)
+def replay_text(mpc: Mpc, steps) -> str:
+    """What ``compiled/wair_mpc_replay.c`` reads: the settings of ``mpc`` (an engine "compiled"
+    one; rescue off, the C program has no exact solver), the models it has given its compiled step
+    so far and the ``steps``, (x0, x_ref, x_cop) each (as :meth:`Mpc.solve` takes them)."""
+    if mpc.config.engine != "compiled":
+        raise ValueError(f"mpc: expected an Mpc of engine 'compiled', got {mpc.config.engine!r}")
+    *config, settings = dataclasses.replace(mpc.config, active_set_rescue=False).compiled()
+    lines = ["config " + " ".join(repr(float(v)) for v in config), f"settings {len(settings)}"]
+    lines += [f"{name} {value!r}" for name, value in settings]
+    given = mpc._engine._given
+    lines.append(f"models {len(given)}")
+    for key, m in given.items():
+        lines.append(" ".join(map(repr, [key, m.xi, m.ly, *m.hess.ravel().tolist(), *m.m.ravel().tolist()])))
+    lines.append(f"steps {len(steps)}")
+    for x0, x_ref, x_cop in steps:
+        lines.append(" ".join(map(repr, [*np.ravel(x0).tolist(), *np.ravel(x_ref).tolist(), float(x_cop)])))
+    return "\n".join(lines) + "\n"

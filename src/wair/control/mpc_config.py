@@ -1,4 +1,5 @@
-"""The settings of the VLIP MPC: defaults and ``MpcConfig``, a frozen dataclass validated once, here.
+"""The settings of the VLIP MPC: defaults and ``MpcConfig``, a frozen dataclass validated once, here;
+and the checks of the arguments of ``Mpc.solve`` (``solve_arguments``).
 
 What each setting does (cost, constraints, linearisation rule, solver, failures) is in the
 docstring of ``wair.control.mpc``, next to the controller that uses them. SI units.
@@ -17,6 +18,7 @@ from ..dynamics.vlip import DISCRETISATIONS
 from .qp import QpSettings
 
 QP_FORMS = ("dense", "sparse")
+ENGINES = ("compiled", "python")  # the step in C++ (the dense form's default), or the Python reference
 LINEARISE_ABOUT = ("cop", "state")
 # Up to this horizon ProxSuite gets the one-step settings (_PROXIMAL); beyond, its defaults.
 SMALL_HORIZON = 10
@@ -51,8 +53,10 @@ class MpcConfig:
     m. See the docstring of ``wair.control.mpc`` for what each does. ``lambda_min >
     lambda_y_max`` is accepted on purpose (``infeasible``). ``max_iter`` and
     ``solver_settings`` concern ProxSuite; ``active_set_rescue`` the exact rescue of its
-    failures; ``eps_abs`` both solvers' tolerance. Fields are normalised (int, float, a
-    read-only mapping) and ``keywords()`` gives them back for ``Mpc(vlip, **keywords)``.
+    failures; ``eps_abs`` both solvers' tolerance. ``engine``: "compiled" (the step in C++,
+    the dense form only) or "python" (the reference); None is "compiled" for the dense form and
+    "python" for the sparse one. Fields are normalised (int, float, a read-only mapping, the
+    engine's name) and ``keywords()`` gives them back for ``Mpc(vlip, **keywords)``.
     """
 
     horizon: int = 5
@@ -76,6 +80,7 @@ class MpcConfig:
     check_tol: float = 1e-6
     solver_settings: Mapping[str, object] | None = None
     active_set_rescue: bool = True
+    engine: str | None = None
 
     def __post_init__(self) -> None:
         _check_int(self, "horizon", 1, MAX_HORIZON)
@@ -97,7 +102,15 @@ class MpcConfig:
         if not isinstance(settings, Mapping):
             raise ValueError(f"solver_settings: expected a dict of ProxSuite settings, got {settings!r}")
         object.__setattr__(self, "solver_settings", types.MappingProxyType(dict(settings)))
-        self.qp_settings()  # checks the ProxSuite setting names
+        qp_settings = self.qp_settings()  # checks the ProxSuite setting names
+        engine = ("compiled" if self.qp_form == "dense" else "python") if self.engine is None else self.engine
+        if engine not in ENGINES:
+            raise ValueError(f"engine: expected one of {ENGINES} or None, got {engine!r}")
+        if engine == "compiled" and self.qp_form != "dense":
+            raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
+        object.__setattr__(self, "engine", engine)
+        if engine == "compiled":
+            qp_settings.compiled()  # checks the values the compiled solver's settings take
 
     @property
     def infeasible(self) -> bool:
@@ -110,6 +123,17 @@ class MpcConfig:
         return QpSettings(
             eps_abs=self.eps_abs, max_iter=self.max_iter, max_iter_in=self.max_iter, duality_gap_rel=1e-12,
             rescue=False, extra=proximal | dict(self.solver_settings),  # the Mpc rescues: mpc._rescue
+        )  # fmt: skip
+
+    def compiled(self) -> tuple:
+        """The fields of the compiled step's ``wair_mpc_config`` (``compiled/wair_mpc.h``), in order,
+        then its ProxSuite settings as (name, number) pairs (``QpSettings.compiled``)."""
+        *policy, settings = self.qp_settings().compiled()
+        about = LINEARISE_ABOUT.index(self.linearise_about)  # wair_linearise_about: "cop" 0, "state" 1
+        return (
+            self.horizon, self.mu, self.lambda_min, self.lambda_x_max, self.lambda_y_max, self.check_tol,
+            about, self.relinearise_dlambda, self.relinearise_dx, self.lambda_grid, self.active_set_rescue,
+            *policy, settings,
         )  # fmt: skip
 
     def __hash__(self) -> int:
@@ -139,3 +163,39 @@ def _check_real(config: MpcConfig, name: str, positive: bool, allow_inf: bool = 
         kind = ("positive" if positive else "non-negative") + ("" if allow_inf else " finite")
         raise ValueError(f"{name}: expected a {kind} number, got {value!r}")
     object.__setattr__(config, name, float(value))
+
+
+def solve_arguments(x0, x_ref, x_cop, shape: tuple) -> tuple[np.ndarray, np.ndarray, float]:
+    """``Mpc.solve``'s arguments checked (ValueError naming the bad one): ``x0`` a real array of
+    shape (2,), ``x_ref`` one of ``shape``, ``x_cop`` a real number (returned as a float). Float
+    arrays of the right shapes and a float pass as they are (the fast path: the hot path's)."""
+    if not (type(x0) is np.ndarray and x0.dtype.kind == "f" and x0.shape == (2,)):
+        x0 = real_array("x0", x0, (2,), "[x_com, xdot_com] (m, m/s)")
+    if not (type(x_ref) is np.ndarray and x_ref.dtype.kind == "f" and x_ref.shape == shape):
+        x_ref = real_array("x_ref", x_ref, shape, "a state [x_com, xdot_com] per step")
+    return x0, x_ref, x_cop if type(x_cop) is float else real_number("x_cop", x_cop, "the COP (m)")
+
+
+def real_array(name: str, value, shape: tuple, what: str) -> np.ndarray:
+    """``value`` as an array of real numbers (integer or floating dtype, not bool) of ``shape``."""
+    try:
+        a = np.asarray(value)
+    except (ValueError, TypeError) as e:
+        raise ValueError(
+            f"{name}: expected real numbers of shape {shape}, {what}; got {value!r} ({e})"
+        ) from None
+    if a.dtype.kind not in "fiu":
+        raise ValueError(f"{name}: expected real numbers of shape {shape}, {what}; got dtype {a.dtype}")
+    if a.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, {what}; got {a.shape}")
+    return a
+
+
+def real_number(name: str, value, what: str) -> float:
+    """``value`` as a float: a Python or NumPy real number or a 0-d real array, not bool."""
+    ok = isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+    if not ok and isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "fiu":
+        ok = True
+    if not ok:
+        raise ValueError(f"{name}: expected a real number, {what}; got {value!r} ({type(value).__name__})")
+    return float(value)

@@ -6,9 +6,9 @@ allocation) has the form::
 
     min_x  1/2 x' H x + g' x    s.t.  A x = b,   l <= C x <= u,   l_box <= x <= u_box
 
-and is built once as a :class:`ProxQp` (or, for the MPC's small condensed QP, an
-each step passes only what changed (``update``) and
-calls :meth:`ProxQp.solve`, which does:
+and is built once as a :class:`ProxQp` (ProxSuite's Python binding) or :class:`CompiledQp` (the
+same ProxSuite compiled from its headers, dense only; the VLIP MPC's compiled step runs the same
+policy in C++), and each step passes only what changed (``update``) and calls ``solve``, which does:
 
 1. A warm-started ProxSuite solve from the previous solution, except for the first solve and
    the one after a failed call, which start cold (the previous iterate is no start then; and a
@@ -48,6 +48,7 @@ own failure names before or after a solve (the MPC: "not_finite", "overflow",
 
 from __future__ import annotations
 
+import enum
 import math
 import types
 from collections.abc import Mapping
@@ -57,6 +58,8 @@ import daqp
 import numpy as np
 import scipy.sparse as sps
 from proxsuite import proxqp
+
+from . import _mpc
 
 SOLVED = "solved"
 _PROXSUITE = {
@@ -77,6 +80,7 @@ _GUESSES = {
     "equality_constrained": proxqp.EQUALITY_CONSTRAINED_INITIAL_GUESS,
     "none": proxqp.NO_INITIAL_GUESS,
 }
+_COLD_GUESS_CODES = {"none": 0, "equality_constrained": 1}  # wair_mpc.h's enum wair_cold_guess
 _WARM = proxqp.WARM_START_WITH_PREVIOUS_RESULT
 _PROXSUITE_SOLVED = proxqp.PROXQP_SOLVED
 _PROBE = proxqp.dense.QP(1, 0, 0).settings  # the names ProxSuite knows
@@ -119,6 +123,36 @@ class QpSettings:
                 raise ValueError(f"solver_settings: ProxSuite has no setting {name!r}")
         object.__setattr__(self, "extra", types.MappingProxyType(dict(self.extra)))
 
+    def proxsuite(self) -> dict[str, object]:
+        """ProxSuite's settings by name, to be applied in this order to its defaults: those every QP
+        shares (module docstring), the tolerances and budgets, then ``extra``."""
+        out = {"eps_abs": self.eps_abs, "eps_rel": 0.0, "eps_primal_inf": 1e-12, "eps_dual_inf": 1e-12}
+        out |= {"verbose": False, "compute_timings": False}
+        if self.duality_gap_rel is not None:
+            # Without the gap test, primal and dual residuals can pass on the wrong active set
+            # (the MPC's u_0 off by 0.4 N measured at eps 1e-7).
+            out |= {"check_duality_gap": True, "eps_duality_gap_abs": self.eps_abs}
+            out["eps_duality_gap_rel"] = self.duality_gap_rel
+        out["max_iter"] = self.max_iter
+        if self.max_iter_in is not None:
+            out["max_iter_in"] = self.max_iter_in
+        return out | dict(self.extra)
+
+    def compiled(self) -> tuple[int, int, int, float, list[tuple[str, float]]]:
+        """These settings for the compiled solver (``compiled/wair_mpc.h``): its policy (cold guess
+        0 "none" or 1 "equality_constrained", max_iter, warm_max_iter or 0, the certificate's
+        tolerance) and ProxSuite's settings as (name, number); ValueError on a value that is not a
+        number, a bool or a ProxSuite enum, or that the compiled solver's setting cannot hold."""
+        settings = []
+        for name, value in self.proxsuite().items():
+            number = value.value if isinstance(value, enum.Enum) else value
+            ok = isinstance(number, bool | int | float | np.bool_ | np.integer | np.floating)
+            if not (ok and _mpc.setting_valid(name, float(number))):
+                raise ValueError(f"solver_settings: ProxSuite's {name} cannot take {value!r}")
+            settings.append((name, float(number)))
+        policy = _COLD_GUESS_CODES[self.cold_guess], self.max_iter, self.warm_max_iter or 0, self.eps_abs
+        return *policy, settings
+
 
 class ProxQp:
     """One ProxSuite QP of ``n`` variables, ``n_eq`` equalities and ``n_in`` inequality rows,
@@ -139,19 +173,7 @@ class ProxQp:
         else:
             self._qp = proxqp.dense.QP(n, n_eq, n_in, box)
         s = self._qp.settings
-        s.eps_abs, s.eps_rel = settings.eps_abs, 0.0
-        s.eps_primal_inf = s.eps_dual_inf = 1e-12
-        s.verbose = s.compute_timings = False
-        if settings.duality_gap_rel is not None:
-            # Without the gap test, primal and dual residuals can pass on the wrong active set
-            # (the MPC's u_0 off by 0.4 N measured at eps 1e-7).
-            s.check_duality_gap = True
-            s.eps_duality_gap_abs = settings.eps_abs
-            s.eps_duality_gap_rel = settings.duality_gap_rel
-        s.max_iter = settings.max_iter
-        if settings.max_iter_in is not None:
-            s.max_iter_in = settings.max_iter_in
-        for name, value in settings.extra.items():
+        for name, value in settings.proxsuite().items():
             setattr(s, name, value)
         self._cold = _GUESSES[settings.cold_guess]
         s.initial_guess = self._cold
@@ -246,12 +268,77 @@ class ProxQp:
         """The exact active-set solve (:func:`solve_exact`) of the current data; the next ProxSuite
         solve is cold. The data are kept with ``QpSettings.rescue`` only."""
         if not self.settings.rescue:
-            raise RuntimeError("ProxQp.solve_exact: the QP's data are kept with QpSettings(rescue=True) only")
+            name = type(self).__name__
+            raise RuntimeError(
+                f"{name}.solve_exact: the QP's data are kept with QpSettings(rescue=True) only"
+            )
         self.x, status, iterations = solve_exact(self._data, self.settings.eps_abs)
         self.forget()
         self.exact = True
         self.iterations += iterations
         return status
+
+
+class CompiledQp:
+    """A dense QP as :class:`ProxQp` (the same settings, warm -> cold policy, certificate and
+    rescue, and the same interface) solved by ProxSuite compiled from its headers
+    (``compiled/wair_mpc.h``'s ``wair_qp``): no Python between the update and the answer, for QPs
+    whose data all change every step (the HROM MPC's). Dense only (``sparse`` is refused).
+    ``update`` takes the data by ProxSuite's names (H, g, A, b, C, l, u, l_box, u_box; scipy
+    sparse matrices are made dense) and ``update_preconditioner`` (False: the first QP's scaling
+    stays, as ProxSuite's default)."""
+
+    _PARTS = ("H", "g", "A", "b", "C", "l", "u", "l_box", "u_box")
+
+    def __init__(
+        self, n: int, n_eq: int, n_in: int, settings: QpSettings, sparse: bool = False, box: bool = False
+    ):
+        if sparse:
+            raise ValueError(
+                "sparse: CompiledQp is ProxSuite's dense solver; ProxQp(sparse=True) is the sparse"
+            )
+        self.settings = settings
+        self._core = _mpc.DenseQp(n, n_eq, n_in, box, *settings.compiled())
+        self._data: dict = {}
+        self.x = self._x_view = (
+            self._core.x()
+        )  # the QP's own storage (read-only): the next solve overwrites it
+        self.iterations = 0
+        self.exact = False
+
+    def init(self, H, g, A, b, C, l, u, l_box=None, u_box=None) -> None:  # noqa: E741 (ProxSuite's names)
+        """The whole QP (ProxSuite's ``init``); ``l_box``, ``u_box`` only with ``box``."""
+        parts = (H, g, A, b, C, l, u, l_box, u_box)
+        self._core.init(*map(_dense, parts))
+        if self.settings.rescue:
+            self._data = dict(zip(self._PARTS, parts, strict=True))
+
+    def update(self, update_preconditioner: bool = False, **data) -> None:
+        """The parts that changed, by ProxSuite's names; the data are kept for the rescue with
+        ``QpSettings.rescue`` only."""
+        unknown = sorted(data.keys() - set(self._PARTS))
+        if unknown:
+            raise ValueError(
+                f"update: CompiledQp takes {self._PARTS} and update_preconditioner, got {unknown}"
+            )
+        self._core.update(*(_dense(data.get(k)) for k in self._PARTS), bool(update_preconditioner))
+        if self.settings.rescue:
+            self._data |= data
+
+    def forget(self) -> None:
+        """Start the next solve cold (the caller rejected this solution)."""
+        self._core.forget()
+
+    def solve(self) -> str:
+        """Warm, then cold (compiled), then (``rescue``) exact; returns the status of the last pass."""
+        self.exact = False
+        status = self._core.solve()
+        self.x, self.iterations = self._x_view, self._core.iterations()
+        if status != SOLVED and self.settings.rescue:
+            return self.solve_exact()
+        return status
+
+    solve_exact = ProxQp.solve_exact
 
 
 def solve_exact(qp: Mapping[str, object], eps: float = 1e-9) -> tuple[np.ndarray, str, int]:
