@@ -5,7 +5,8 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
-BUILD_INPUTS := pyproject.toml setup.py $(wildcard src/wair/kernels/*.c src/wair/kernels/*.h) $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
+BUILD_INPUTS := pyproject.toml setup.py $(wildcard src/wair/kernels/*.c src/wair/kernels/*.h) \
+  $(wildcard src/wair/control/compiled/*) $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
 
 .PHONY: all sim test bench codegen lint format clean
 
@@ -16,7 +17,8 @@ $(VENV)/created:
 	$(PIP) install --quiet --upgrade pip
 	touch $@
 
-# The runtime: compiles generated/ into wair.kernels._ext (needs only a C compiler and NumPy headers).
+# The runtime: compiles generated/ into wair.kernels._ext and the MPC step into wair.control._mpc (a C/C++
+# compiler; NumPy, ProxSuite and Eigen headers come from their wheels in the isolated build).
 $(VENV)/runtime: $(VENV)/created $(BUILD_INPUTS)
 	$(PIP) install --quiet -e .
 	touch $@
@@ -53,6 +55,7 @@ bench: $(VENV)/dev $(VENV)/render
 	$(PY) benchmarks/bench_linearise.py
 	$(PY) benchmarks/bench_hrom_mpc.py
 	$(PY) benchmarks/bench_mujoco.py
+	$(PY) benchmarks/bench_montecarlo.py
 
 # Regenerate generated/ from models/ (deterministic), then rebuild the extension.
 codegen: $(VENV)/dev

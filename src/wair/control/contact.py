@@ -7,9 +7,10 @@
    cap inscribed in them), or for free-direction fans within the thrust limit (closed form, else
    a QP); ``min_norm_allocation``: the unconstrained thrust the task needs.
 
-The QPs are ``wair.control.qp``'s: ``ProxQp`` (ProxSuite with its warm -> cold retry, its answers
-certified, and the exact active-set rescue) for the feet and free-direction fans, its exact
-active-set solve (DAQP) for body-fixed fans; their statuses are that module's vocabulary.
+The QPs are ``wair.control.qp``'s: ``CompiledQp`` (ProxSuite compiled, with ``ProxQp``'s warm ->
+cold retry, its answers certified, and the exact active-set rescue) for the feet and
+free-direction fans, its exact active-set solve (DAQP) for body-fixed fans; their statuses are
+that module's vocabulary.
 Frames: slope frame S for the foot forces (``(-lambda_x, 0, lambda_y)`` in S is the VLIP's
 ground force of eq. 10 on the robot), each fan's own frame F_i (z along its axis,
 ``Hrom.fan_rotations``) or the world frame W for the fans' thrusts; see ``wair.geometry``. SI
@@ -27,7 +28,7 @@ import numpy as np
 
 from ..geometry import cone_margin
 from .fans import FanCone
-from .qp import ProxQp, QpSettings, solve_exact
+from .qp import CompiledQp, QpSettings, solve_exact
 
 # ----------------------------------------------------------------------------- friction
 
@@ -131,7 +132,7 @@ class ForceDistribution:
         self._h = np.zeros((self._n, self._n))
         self._h[nf:, nf:] = 1e-8 * np.eye(8)
         # Feasible and bounded by construction (elastic); its cold start is from no guess.
-        self._qp = ProxQp(self._n, 4, n_in, QpSettings(max_iter=1000, cold_guess="none"))
+        self._qp = CompiledQp(self._n, 4, n_in, QpSettings(max_iter=1000, cold_guess="none"))
         self._initialised = False
         self._key = None
         self._lock = threading.Lock()
@@ -453,7 +454,7 @@ class _BallQp:
         if self._qp is None:
             # Warm-started it usually takes a few iterations; after a jump (a gait step) that start
             # can stall, so a short warm attempt (40) is followed, if needed, by a cold one (300).
-            self._qp = ProxQp(24, 6, 8, QpSettings(max_iter=300, warm_max_iter=40), box=True)
+            self._qp = CompiledQp(24, 6, 8, QpSettings(max_iter=300, warm_max_iter=40), box=True)
             self._qp.init(self._h, self._g, self._a, u_des, c, self._l, self._u, self._lb, self._ub)
         else:
             self._qp.update(A=self._a, b=u_des, C=c, update_preconditioner=False)

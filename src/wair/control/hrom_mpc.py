@@ -39,7 +39,8 @@ the reference along the slope at the VLIP's height, the attitude error to the po
 ``r_thrust`` / 2 per N^2 (fan power); ``r_force`` / 2 per N^2 of foot force; the last state
 weighted by the discrete Riccati cost-to-go (``terminal``).
 
-Solver: ProxSuite through ``ProxQp`` (warm-started, certified, exact DAQP rescue), built once.
+Solver: ProxSuite through ``CompiledQp`` (compiled; warm-started, certified, exact DAQP rescue),
+built once.
 "dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
 per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step
 without an admissible solution falls back to the last plan's next input ("plan"), else holds the

@@ -17,7 +17,7 @@ from scipy.linalg import solve_discrete_are
 
 from .fans import FanCone
 from .hrom_mpc_config import HromMpcSettings
-from .qp import ProxQp, QpData, QpSettings
+from .qp import CompiledQp, ProxQp, QpData, QpSettings
 
 #: Variables per step: two stance feet (3 each, S) and four fans (3 each, fan frames).
 N_STEP = 18
@@ -139,7 +139,7 @@ class PredictionQp:
 
     def reset(self) -> None:
         """Forget the ProxSuite workspace (the next solve starts cold) and the terminal costs."""
-        self.qp: ProxQp | None = None
+        self.qp: CompiledQp | ProxQp | None = None
         self.data: QpData | None = None
         self._terminal: dict = {}
 
@@ -209,7 +209,7 @@ class PredictionQp:
         lo[lim.n_rows :], hi[lim.n_rows :] = s_lo, s_hi
         self.data = QpData(h, g, self._a0, self._b0, c, lo, hi, lim.lo, lim.hi, len(g))
         if self.qp is None:
-            self.qp = ProxQp(len(g), 0, len(c), self._qp_settings, box=True)
+            self.qp = CompiledQp(len(g), 0, len(c), self._qp_settings, box=True)
             self.qp.init(h, g, None, None, c, lo, hi, lim.lo, lim.hi)
         else:
             # The first QP's preconditioner serves every later one: re-equilibrating costs ~40 % of
