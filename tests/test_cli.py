@@ -150,6 +150,7 @@ def test_output_path_that_cannot_be_written(tmp_path, capsys):
      (["simulate", "--out", "a" * 300], "too long"),
      (["simulate", "--out", ""], "expected a folder name"),
      (["sweep", "--jobs", "99999999999999999999"], "--jobs"),
+     (["sweep", "--jobs", "2", "--scheduler", "tcp://127.0.0.1:8786"], "--jobs: the cluster at --scheduler"),
      (["simulate", "--horizon", "9" * 5000], "--horizon")],
 )  # fmt: skip
 def test_bad_names_and_counts_exit_2_with_one_line(tmp_path, monkeypatch, capsys, args, needle):

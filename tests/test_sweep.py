@@ -1,8 +1,10 @@
-"""The one sweep runner (``wair.sim.sweep.run_sweep``): order, ``jobs`` passed on for every plant,
-no pool for one job, and workers that die with their parent."""
+"""The one sweep runner (``wair.sim.sweep.run_sweep``, on ``wair.sim.engine``'s Dask cluster):
+order, ``jobs`` passed on for every plant, no cluster for one job, and workers that die with
+their parent."""
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import subprocess
@@ -10,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import distributed
 import pytest
 
 from wair import cli
@@ -17,16 +20,17 @@ from wair.sim import sweep
 from wair.sim.scenario import Scenario
 
 
-class _NoPool:
+class _NoCluster:
     def __init__(self, *args, **kwargs) -> None:
-        raise AssertionError("a pool was started")
+        raise AssertionError("a cluster was started")
 
 
 @pytest.mark.parametrize("plant", ["vlip", "hrom"])
 def test_one_job_runs_here_without_a_pool(monkeypatch, tmp_path, plant: str) -> None:
     """``--jobs 1`` runs the scenarios in this process, for either plant (the HROM sweep used
     to ignore ``--jobs`` and start a pool of one worker per core)."""
-    monkeypatch.setattr(sweep, "ProcessPoolExecutor", _NoPool)
+    monkeypatch.setattr(distributed, "LocalCluster", _NoCluster)
+    monkeypatch.setattr(distributed, "Client", _NoCluster)
     out = tmp_path / "s"
     args = [
         "sweep",
@@ -48,17 +52,26 @@ def test_one_job_runs_here_without_a_pool(monkeypatch, tmp_path, plant: str) -> 
 def test_jobs_is_the_number_of_workers(monkeypatch) -> None:
     seen = []
 
-    class Recording(sweep.ProcessPoolExecutor):
-        def __init__(self, workers, *args, **kwargs) -> None:
-            seen.append(workers)
-            super().__init__(workers, *args, **kwargs)
+    class Recording(distributed.LocalCluster):
+        def __init__(self, *args, n_workers=None, **kwargs) -> None:
+            seen.append(n_workers)
+            super().__init__(*args, n_workers=n_workers, **kwargs)
 
-    monkeypatch.setattr(sweep, "ProcessPoolExecutor", Recording)
+    monkeypatch.setattr(distributed, "LocalCluster", Recording)
     scenarios = [Scenario(slope_deg=a, duration=0.05) for a in (0.0, 30.0, 60.0)]
     summaries = sweep.run_sweep(scenarios, "hrom", jobs=2)
     assert seen == [2]
     assert [s["inputs"]["slope_deg"] for s in summaries] == [0.0, 30.0, 60.0]  # in order
     assert all(s["plant"] == "hrom" for s in summaries)
+
+
+def test_a_sweep_runs_on_an_existing_cluster_given_by_its_address() -> None:
+    """The same code path as the local cluster's: a ``distributed.Client`` to that scheduler."""
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=":0",
+                                  silence_logs=logging.ERROR) as cluster:  # fmt: skip
+        scenarios = [Scenario(slope_deg=a, duration=0.05) for a in (0.0, 30.0)]
+        summaries = sweep.run_sweep(scenarios, "hrom", scheduler=cluster.scheduler_address)
+    assert [s["inputs"]["slope_deg"] for s in summaries] == [0.0, 30.0]
 
 
 def test_bad_arguments() -> None:
@@ -68,6 +81,8 @@ def test_bad_arguments() -> None:
         sweep.run_sweep([Scenario()], jobs=0)
     with pytest.raises(ValueError, match="scenarios"):
         sweep.run_sweep([{"slope_deg": 1.0}])
+    with pytest.raises(ValueError, match="jobs: a cluster at a scheduler's address has its own workers"):
+        sweep.run_sweep([Scenario()], jobs=2, scheduler="tcp://127.0.0.1:8786")
 
 
 def _children(pid: int) -> dict[int, str]:
@@ -96,8 +111,8 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
 def test_workers_die_with_their_parent() -> None:
-    """SIGKILL the process running a sweep: its workers and the resource tracker are gone
-    within a few seconds (they used to run on, orphaned)."""
+    """SIGKILL the process running a sweep: its Dask workers and the resource tracker are gone
+    within a few seconds (a process pool's used to run on, orphaned)."""
     code = (
         "from wair.sim.scenario import Scenario\n"
         "from wair.sim.sweep import run_sweep\n"
@@ -145,7 +160,7 @@ def test_the_cli_offers_the_controllers_of_each_plant():
 
 
 def test_each_run_has_its_controller_in_the_pool() -> None:
-    """Settings one per scenario reach the workers (as plain dicts, the MPC's settings nested)."""
+    """Settings one per scenario reach the workers (the MPC's settings nested in them)."""
     from wair.control.hrom import HromSettings
 
     scenarios = [Scenario(slope_deg=30.0, duration=0.05)] * 2

@@ -1,4 +1,5 @@
-"""Command line: ``wair simulate`` (one climb, its log, summary and figures) and ``wair sweep``.
+"""Command line: ``wair simulate`` (one climb, its log, summary and figures), ``wair sweep``,
+``wair design`` and ``wair montecarlo``.
 
 ``wair simulate [--slope DEG] [--mu MU] [--horizon N] [--dt S] [--duration S] [--discretisation
 euler|zoh] [--qp-form dense|sparse] [--plant vlip|hrom|mujoco] [--controller vlip|hrom-mpc] [--push-force
@@ -13,8 +14,10 @@ FX,FY,FZ --push-time S --push-duration S] [--no-figures] [--out DIR]`` writes in
   (see ``wair.sim.summary``).
 - the figures of ``wair.report.vlip_figures.FIGURES`` (Figs. 3-8 of the paper and an animated GIF).
 
-``wair sweep --slopes 0:90:10 [--mu MU ...] [--jobs N] [...]`` runs the scenario at each slope
-(and each mu) in parallel processes and writes ``sweep.csv``, ``sweep.json`` and ``sweep.png``
+``wair sweep --slopes 0:90:10 [--mu MU ...] [--jobs N | --scheduler ADDRESS] [...]`` runs the
+scenario at each slope (and each mu) on Dask distributed (``wair.sim.engine``: a local cluster
+of N processes, or the cluster of the scheduler at ADDRESS; ``--jobs 1``: here, one run after the
+other) and writes ``sweep.csv``, ``sweep.json`` and ``sweep.png``
 into DIR (default ``out/sweep``); on the HROM, ``--deflection DEG ...`` (fan models) and
 ``--compare-controllers`` (every controller) run each cell per fan model and controller, and add
 the chart of the steepest slope climbed against the static bound (``wair.report.climb_chart``).
@@ -23,6 +26,13 @@ the chart of the steepest slope climbed against the static bound (``wair.report.
 [--max-thrust N] [--lambda-min N] [--roll]`` writes the least thrust a climb needs
 (``wair.statics``) per slope, mu and fan deflection (degrees) as ``design.csv``, ``design.json``
 and ``design.png`` into DIR (default ``out/design``; ``wair.report.design``).
+
+``wair montecarlo --runs N [--spec mc.toml] [--seed S] [--scheduler ADDRESS | --workers K]
+[--plant hrom|mujoco|vlip] [--controller vlip|hrom-mpc]`` runs N closed loops, each in a world
+drawn from the spec (``wair.sim.uncertainty``; default ``DEFAULT_SPEC``), on the same engine,
+and writes ``runs.parquet``, ``summary.json`` and ``success_by_factor.png`` into DIR (default
+``out/montecarlo``; ``wair.report.montecarlo``). Finished chunks of runs are kept beside DIR
+(``wair.report.chunks``): the same command resumes a killed study without computing them again.
 
 Bad input (a slope outside [0, 90], mu <= 0, horizon < 1, dt <= 0, a duration shorter than dt,
 an output folder that cannot be written, ...) prints one line on stderr and exits with status
@@ -46,15 +56,13 @@ import math
 import os
 import signal
 import sys
-import threading
 import time
-import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TextIO
 
 from .report.folder import OutputDir, OutputFolderError
+from .report.terminal import Interrupted, Progress, SafeStream, matplotlib_agg, one_line, signals_raise
 
 EXIT_USAGE = 2
 EXIT_FAILED = 1
@@ -76,46 +84,6 @@ class UsageError(Exception):
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, not argparse's usage block
         raise UsageError(message, self.prog)
-
-
-class Progress:
-    """A tqdm progress bar on ``stream`` (stderr) when it is a terminal; silent otherwise.
-
-    ``bar(done, total)`` sets the bar to ``done`` of ``total`` (the callback every run takes)."""
-
-    _open: weakref.WeakSet[Progress] = weakref.WeakSet()
-
-    def __init__(self, label: str, stream: TextIO | None = None) -> None:
-        self.stream = sys.stderr if stream is None else stream
-        self.label = label
-        self.active = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._bar = None
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.active or total <= 0:
-            return
-        if self._bar is None:
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=total, desc=self.label, file=self.stream, leave=True)
-            Progress._open.add(self)
-        if self._bar.total != total:
-            self._bar.total = total
-        self._bar.update(min(done, total) - self._bar.n)
-        if done >= total:
-            self.close()
-
-    def close(self) -> None:
-        """End the bar's line (a message that follows starts on a line of its own)."""
-        if self._bar is not None:
-            self._bar.close()
-            self._bar = None
-            Progress._open.discard(self)
-
-    @classmethod
-    def close_all(cls) -> None:
-        for bar in list(cls._open):
-            bar.close()
 
 
 # ---------------------------------------------------------------------------------- parsing
@@ -175,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
-    sub = parser.add_subparsers(dest="command", metavar="{simulate,sweep,design}")
+    sub = parser.add_subparsers(dest="command", metavar="{simulate,sweep,design,montecarlo}")
     ps = sub.add_parser("simulate", help="run one climb, write its log, summary and figures")
     ps.add_argument("--slope", type=float, default=d.slope_deg, help="slope angle, degrees in [0, 90]")
     ps.add_argument("--mu", type=float, default=d.mu, help=f"friction coefficient in (0, {MU_MAX:g}]")
@@ -199,8 +167,12 @@ def build_parser() -> argparse.ArgumentParser:
     pw.add_argument(
         "--jobs", type=_positive_int, default=None, help="parallel processes (default: all cores)"
     )
+    pw.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS", help="run on that Dask cluster (tcp://host:8786)"
+    )
     pw.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
     _add_design_parser(sub)
+    _add_montecarlo_parser(sub)
     return parser
 
 
@@ -217,6 +189,36 @@ def _add_design_parser(sub) -> None:
     pd.add_argument("--lambda-min", type=float, default=None, help="least normal force a foot, N (2.5)")
     pd.add_argument("--roll", action="store_true", help="search the body's roll too (about 6 times slower)")
     pd.add_argument("--out", default="out/design", help="output folder (default out/design)")
+
+
+def _add_montecarlo_parser(sub) -> None:
+    pm = sub.add_parser("montecarlo", help="a robustness study: runs in sampled worlds, their success rate")
+    pm.add_argument("--runs", type=_positive_int, required=True, help="number of runs")
+    pm.add_argument("--spec", default=None, help="the factors' distributions, TOML (default: the README's)")
+    pm.add_argument("--seed", type=_seed, default=0, help="seed of every run's world (default 0)")
+    pm.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="a Dask scheduler, e.g. tcp://host:8786 (default: a local cluster)",
+    )
+    pm.add_argument(
+        "--workers", type=_positive_int, default=None, help="local workers (default: all cores; 1: here)"
+    )
+    pm.add_argument("--plant", choices=PLANT_NAMES, default="hrom", help="vlip, hrom (default) or mujoco")
+    pm.add_argument("--controller", choices=CONTROLLER_NAMES, default=None, help="vlip (default) or hrom-mpc")
+    pm.add_argument("--out", default="out/montecarlo", help="output folder (default out/montecarlo)")
+
+
+def _seed(text: str) -> int:
+    """argparse type of a seed: an integer in [0, 2^63)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text[:40]!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2^63), got {text[:40]}")
+    return value
 
 
 def _checked(make, *args, **kwargs):
@@ -244,7 +246,8 @@ def _controllers(args) -> tuple[str, ...]:
     if args.controller not in (None, *allowed):
         raise UsageError(f"--controller: expected {' or '.join(allowed)} with --plant {args.plant} "
                          f"(hrom-mpc runs on --plant hrom or mujoco), got {args.controller}")  # fmt: skip
-    given = {"--push-force": any(args.push_force), "--deflection": getattr(args, "deflection", None),
+    given = {"--push-force": any(getattr(args, "push_force", ())),
+             "--deflection": getattr(args, "deflection", None),
              "--compare-controllers": getattr(args, "compare_controllers", False)}  # fmt: skip
     for option in (o for o, value in given.items() if value and args.plant == "vlip"):
         raise UsageError(f"{option}: expected --plant hrom or mujoco (the VLIP plant has no body)")
@@ -307,15 +310,65 @@ def cmd_sweep(args) -> int:
     from .sim import sweep
 
     slopes, controllers = _checked(sweep.parse_slopes, args.slopes), _controllers(args)
+    if args.jobs is not None and args.scheduler is not None:
+        raise UsageError("--jobs: the cluster at --scheduler has its own workers; give one of the two")
     base = _scenario(args, slopes[0], args.mu[0])
     scenarios, per_run = _checked(sweep.grid, base, args.plant, slopes, args.mu, args.deflection, controllers)
     out = OutputDir(args.out)
     t0 = time.perf_counter()
     with out as tmp:
         bar = Progress(f"sweep {len(scenarios)} runs")
-        summaries = sweep.run_sweep(scenarios, args.plant, args.jobs, bar, per_run)
+        with _reachable(args.scheduler):
+            summaries = sweep.run_sweep(scenarios, args.plant, args.jobs, bar, per_run, args.scheduler)
         print(outputs.write_sweeps(summaries, tmp, args.compare_controllers or args.deflection is not None))
         out.commit()
+    return _report(out.path, time.perf_counter() - t0)
+
+
+@contextmanager
+def _reachable(scheduler: str | None) -> Iterator[None]:
+    """A scheduler that does not answer is bad input (UsageError naming --scheduler)."""
+    from .sim.engine import SchedulerUnreachable
+
+    try:
+        yield
+    except SchedulerUnreachable as e:
+        raise UsageError(f"--scheduler {scheduler}: {e}") from None
+
+
+def cmd_montecarlo(args) -> int:
+    from .report import montecarlo as report
+    from .report.chunks import ChunkStore
+    from .report.provenance import version
+    from .sim import montecarlo, uncertainty
+    from .sim.engine import Engine
+
+    (controller,) = _controllers(args)
+    spec = _checked(uncertainty.read_spec, args.spec, args.plant)
+    study = _checked(uncertainty.study, spec, args.plant, controller, f"--spec {args.spec or '(default)'}")
+    engine = _checked(Engine, args.workers, args.scheduler)
+    out = OutputDir(args.out)
+    identity = {"spec": study.to_dict(), "seed": args.seed, "plant": args.plant, "controller": controller}
+    store = ChunkStore(out.target, identity | {"wair_version": version()}, montecarlo.columns(study))
+    sizes = [len(c) for c in montecarlo.chunks(args.runs, study.chunk_runs)]
+    t0 = time.perf_counter()
+    with out as tmp:
+        with _reachable(args.scheduler):
+            engine.start()
+        with engine:
+            store.open(f"wair {args.command}")
+            done = store.done(sizes)
+            bar = Progress(f"montecarlo {args.runs} runs")
+            computed = montecarlo.run_study(study, args.runs, args.seed, store.write, done, engine, bar)
+        wall = time.perf_counter() - t0
+        timing = {"where": engine.where, "runs_computed": computed, "runs_resumed": args.runs - computed,
+                  "wall_time_s": wall, "runs_per_s": computed / wall}  # fmt: skip
+        summary = report.write_study(store.table(len(sizes)), study, args.seed, timing, tmp)
+        if computed < args.runs:
+            print(f"resumed: {args.runs - computed} runs were done before; {computed} computed now")
+        print(report.format_summary(summary) + f"; {computed} runs in {wall:.1f} s on {engine.where}")
+        out.commit()
+    store.remove()
     return _report(out.path, time.perf_counter() - t0)
 
 
@@ -356,86 +409,6 @@ def cmd_design(args) -> int:
     return _report(out.path, time.perf_counter() - t0)
 
 
-class _Interrupted(BaseException):
-    """SIGINT, SIGTERM or SIGHUP, raised in the main thread so the output folder is cleaned up."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-@contextmanager
-def _signals_raise() -> Iterator[None]:
-    """While the command runs, SIGINT, SIGTERM and SIGHUP raise _Interrupted (unless ignored)."""
-    if threading.current_thread() is not threading.main_thread():  # only it may set handlers
-        yield
-        return
-
-    def handler(signum: int, frame: object) -> None:
-        raise _Interrupted(signum)
-
-    previous = {}
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        if signal.getsignal(sig) not in (signal.SIG_IGN, None):
-            previous[sig] = signal.signal(sig, handler)
-    try:
-        yield
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-
-
-@contextmanager
-def _matplotlib_agg() -> Iterator[None]:
-    """The figures draw on Agg canvases: pin matplotlib's backend to Agg for the command and its
-    worker processes, so that whatever MPLBACKEND says (even no valid backend) cannot break it."""
-    previous = os.environ.get("MPLBACKEND")
-    os.environ["MPLBACKEND"] = "agg"
-    try:
-        yield
-    finally:
-        if previous is None:
-            os.environ.pop("MPLBACKEND", None)
-        else:
-            os.environ["MPLBACKEND"] = previous
-
-
-class _SafeStream:
-    """A text stream whose failing writes (a closed pipe, a full disk) are dropped and remembered:
-    printing can never abort a run whose results are still to be committed."""
-
-    def __init__(self, stream: TextIO) -> None:
-        self._stream = stream
-        self.error: Exception | None = None
-
-    def write(self, text: str) -> int:
-        if self.error is None:
-            try:
-                return self._stream.write(text)
-            except (OSError, ValueError) as err:  # ValueError: the stream was closed
-                self.error = err
-        return len(text)
-
-    def flush(self) -> None:
-        if self.error is None:
-            try:
-                self._stream.flush()
-            except (OSError, ValueError) as err:
-                self.error = err
-
-    def __getattr__(self, name: str) -> object:
-        return getattr(self._stream, name)
-
-
-def _one_line(err: BaseException) -> str:
-    """The exception and its notes (where the output folder stands) on one line."""
-    if isinstance(err, OSError) and err.strerror:
-        text = err.strerror + (f": {err.filename}" if err.filename else "")
-    else:
-        text = f"{type(err).__name__}: {err}"
-    return "; ".join([text, *getattr(err, "__notes__", ())]).replace("\n", " ")
-
-
 def _run(argv: list[str] | None) -> int:
     prog = "wair"
     try:
@@ -447,17 +420,23 @@ def _run(argv: list[str] | None) -> int:
         prog = f"wair {args.command}"
         if extra:
             raise UsageError(f"unrecognized arguments: {' '.join(extra)}")
-        return {"simulate": cmd_simulate, "sweep": cmd_sweep, "design": cmd_design}[args.command](args)
+        commands = {
+            "simulate": cmd_simulate,
+            "sweep": cmd_sweep,
+            "design": cmd_design,
+            "montecarlo": cmd_montecarlo,
+        }
+        return commands[args.command](args)
     except (UsageError, OutputFolderError) as err:
         _error(f"{getattr(err, 'prog', None) or prog}: error: {err}")
         return EXIT_USAGE
-    except (_Interrupted, KeyboardInterrupt) as err:
+    except (Interrupted, KeyboardInterrupt) as err:
         signum = getattr(err, "signum", signal.SIGINT)
         notes = "".join(f"; {n}" for n in getattr(err, "__notes__", ()))
         _error(f"{prog}: interrupted by {signal.Signals(signum).name}{notes}")
         return 128 + signum
     except Exception as err:  # a run that failed (a full disk, a defect): one line, no traceback
-        _error(f"{prog}: failed: {_one_line(err)}")
+        _error(f"{prog}: failed: {one_line(err)}")
         return EXIT_FAILED
 
 
@@ -471,12 +450,12 @@ def main(argv: list[str] | None = None) -> int:
     128 + N on signal N. Whatever becomes of stdout, the results reach disk: a report that cannot
     be printed (closed pipe: silently; full disk: with one line on stderr) changes nothing else."""
     streams = sys.stdout, sys.stderr
-    out, err = (None if s is None else _SafeStream(s) for s in streams)
+    out, err = (None if s is None else SafeStream(s) for s in streams)
     sys.stdout, sys.stderr = out, err
     try:
-        with _signals_raise(), _matplotlib_agg():
+        with signals_raise(), matplotlib_agg():
             status = _run(argv)
-    except _Interrupted as sig:  # arrived after the command's own handling: it is done
+    except Interrupted as sig:  # arrived after the command's own handling: it is done
         status = 128 + sig.signum
     finally:
         Progress.close_all()
@@ -486,7 +465,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stdout, sys.stderr = streams
     if out is not None and out.error is not None:
         if err is not None and not isinstance(out.error, BrokenPipeError):
-            print(f"wair: could not write to stdout: {_one_line(out.error)}", file=err, flush=True)
+            print(f"wair: could not write to stdout: {one_line(out.error)}", file=err, flush=True)
         try:  # the interpreter's last flush of stdout would fail again: send it nowhere
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, streams[0].fileno())

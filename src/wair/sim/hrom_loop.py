@@ -1,6 +1,17 @@
 """The HROM closed loop's state, one MPC step at a time: ``HromLoop`` (the VLIP stack on the HROM
 plant, ``wair.sim.hrom``'s module docstring) and what every controller's loop shares with it: the
 log row, the checks, the plant step and the result (``wair.sim.hrom_mpc.MpcLoop`` subclasses it).
+
+What the controller knows may differ from the world (a robustness study, ``wair.sim.montecarlo``):
+
+- ``model``: the scenario the controller is designed for, its robot (``params``) and friction
+  (``mu``); the plant, the push and every check are the run's ``scenario`` (the world as it is).
+  A fan weaker than the model's gives no more than its own limit (``as_built``), and the feet's
+  friction cones are checked at the world's mu. Default: the run's scenario (no difference).
+- ``sensor`` (``wair.sim.sensor.Sensor``): the controller decides from the state the sensor
+  reads, late and noisy; the plant integrates the true one. Default: none (the true state).
+
+Without either the loop does exactly what it did before they existed, bit for bit.
 """
 
 from __future__ import annotations
@@ -8,16 +19,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
-from ..control.hrom import HromController, HromSettings
+from ..control.hrom import ControlStep, HromController, HromSettings
 from ..dynamics.vlip import Vlip
-from ..geometry import euler_zyx, rot_y, slope_rotation
+from ..geometry import cone_margin, euler_zyx, rot_y, slope_rotation
 from .gait import DiagonalGait
 from .plant import HromPlant
 from .scenario import Scenario, cop_rule, rk4_step
 from .schema import LOG_COLUMNS, LoopResult, hrom_columns
+from .sensor import Sensor
 from .summary import FAN_ANGLE_TOL, HROM_CHECKS
 
 #: The checks a loop flags per row (all but "divergence", which is the stop).
@@ -39,19 +52,58 @@ def leg_margins(legs: list[float], length_min: float, length_max: float, angle_m
     return least + [worst_l, worst_a]
 
 
-class HromLoop:
-    """The state of one closed loop of the VLIP stack on the HROM (``wair.sim.hrom.closed_loop``)."""
+def as_built(out: ControlStep, fan_limit: float, mu: float) -> ControlStep:
+    """``out`` as the robot realises it: each fan's thrust (and its world force) scaled down to
+    ``fan_limit`` (N) where the controller asked for more, and the feet's cone margins at the
+    world's ``mu`` (``out`` itself when neither changes anything)."""
+    a, d = out.allocation, out.distribution
+    if a.norms.max() > fan_limit * (1.0 + 1e-9):  # beyond rounding (the allocation's own check)
+        scale = np.minimum(1.0, fan_limit / np.maximum(a.norms, 1e-300))
+        column = scale[:, None]
+        a = replace(a, thrusts=a.thrusts * column, forces=a.forces * column, norms=a.norms * scale)
+    margin = cone_margin(d.forces, mu)
+    if not np.array_equal(margin, d.cone_margin):
+        d = replace(d, cone_margin=margin)
+    return (
+        out if a is out.allocation and d is out.distribution else replace(out, allocation=a, distribution=d)
+    )
 
-    def __init__(self, scenario: Scenario, settings: HromSettings) -> None:
-        self.scenario, self.settings = scenario, settings
-        self.params = p = scenario.husky_params()
+
+def vlip_prediction(loop: HromLoop, xv: np.ndarray, u0: np.ndarray, x_cop: float) -> float:
+    """The VLIP's x one MPC step after ``xv`` with ``u0`` held: one RK4 step of dt of eq. 12
+    (with the input held it is linear with rate sqrt(lambda_y / (m y0)) ~ 1-3 rad/s, so one
+    step of 10 ms has a relative error of about (rate h)^5 / 120 < 1e-10)."""
+    state, ucop, f, par = np.empty(2), np.array([x_cop]), loop.vlip_accel, loop.vlip.parameter_vector
+
+    def accel(x: float, xdot: float) -> float:
+        state[0], state[1] = x, xdot
+        return f(state, u0, ucop, par).item()
+
+    return rk4_step(accel, float(xv[0]), float(xv[1]), loop.scenario.dt)[0]
+
+
+class HromLoop:
+    """The state of one closed loop of the VLIP stack on the HROM (``wair.sim.hrom.closed_loop``);
+    ``model`` and ``sensor``: what the controller knows (module docstring)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        settings: HromSettings,
+        model: Scenario | None = None,
+        sensor: Sensor | None = None,
+    ) -> None:
+        self.scenario, self.settings, self.model = scenario, settings, scenario if model is None else model
+        self.params = p = scenario.husky_params()  # the robot as built: the plant's and the checks'
         self.plant = HromPlant(p, scenario.slope, settings.emitter)
-        self.vlip = Vlip(p, settings.emitter)
-        self._accel = self.vlip.kernel("vlip_com_accel")
-        self.mpc = scenario.mpc(self.vlip)
-        self.ctrl = HromController(
-            self.plant.model, p, scenario.slope, scenario.mu, settings, scenario.stride
-        )
+        self.model_params = q = p if model is None else model.husky_params()  # the controller's robot
+        chart = self.plant.model if model is None else HromPlant(q, scenario.slope, settings.emitter).model
+        self.world_limits = None if model is None else (p.thruster_max_thrust, scenario.mu)  # ``as_built``
+        self.readings = None if sensor is None else sensor.readings()
+        self.vlip = Vlip(q, settings.emitter)
+        self.vlip_accel = self.vlip.kernel("vlip_com_accel")
+        self.mpc = self.model.mpc(self.vlip)
+        self.ctrl = HromController(chart, q, scenario.slope, self.model.mu, settings, scenario.stride)
         self.ref = scenario.reference_states()
         self.r_ws = slope_rotation(scenario.slope)
         self.cols = list(LOG_COLUMNS) + hrom_columns()
@@ -64,34 +116,26 @@ class HromLoop:
         self.time = {"mpc": 0.0, "controller": 0.0, "plant": 0.0}
         x_com0 = float(scenario.x0)
         self.x_cop = x_com0 + 0.5 * scenario.stride
-        self.gait = DiagonalGait(p, self.x_cop, scenario.stride, settings.swing_height)
+        self.gait = DiagonalGait(q, self.x_cop, scenario.stride, settings.swing_height)
         self.p_start = self.r_ws @ [x_com0, 0.0, p.vlip_height]
         self.v_start = self.r_ws @ [scenario.initial_speed, 0.0, 0.0]
         self.x = self.plant.state(self.p_start, self.r_ws, self.v_start, np.zeros(3))
-
-    def predict(self, xv: np.ndarray, u0: np.ndarray, x_cop: float) -> float:
-        """The VLIP's x one MPC step after ``xv`` with ``u0`` held: one RK4 step of dt of eq. 12
-        (with the input held it is linear with rate sqrt(lambda_y / (m y0)) ~ 1-3 rad/s, so one
-        step of 10 ms has a relative error of about (rate h)^5 / 120 < 1e-10)."""
-        state, ucop, f, par = np.empty(2), np.array([x_cop]), self._accel, self.vlip.parameter_vector
-
-        def accel(x: float, xdot: float) -> float:
-            state[0], state[1] = x, xdot
-            return f(state, u0, ucop, par).item()
-
-        return rk4_step(accel, float(xv[0]), float(xv[1]), self.scenario.dt)[0]
 
     def step(self, k: int) -> tuple[float, str] | None:
         """MPC step ``k``: control, log row, checks, plant; returns (time, why) if the run stops."""
         s, r_sw = self.scenario, self.r_ws.T
         s_pos, s_vel = r_sw @ self.x[:3], r_sw @ self.x[6:9]  # m, m/s
         xv = np.array([s_pos[0], s_vel[0]])
-        self.x_cop = cop_rule(xv[0], self.x_cop, s.stride)
-        res, xdd, out = self.decide(k, xv)
+        seen = self.x if self.readings is None else self.readings.observe(self.x)  # the controller's
+        xv_seen = xv if seen is self.x else np.array([(r_sw @ seen[:3])[0], (r_sw @ seen[6:9])[0]])
+        self.x_cop = cop_rule(xv_seen[0], self.x_cop, s.stride)
+        res, xdd, out = self.decide(k, xv_seen, seen)
+        out = out if self.world_limits is None else as_built(out, *self.world_limits)
         return self._finish(k, xv, s_pos, s_vel, res, xdd, out)
 
-    def decide(self, k: int, xv: np.ndarray):
-        """(the VLIP MPC's result, its xddot (m/s^2), the ``ControlStep``) of step ``k``."""
+    def decide(self, k: int, xv: np.ndarray, x: np.ndarray):
+        """(the VLIP MPC's result, its xddot (m/s^2), the ``ControlStep``) of step ``k`` from the
+        state ``x`` the controller sees (``xv``: its COM along the slope, m, m/s)."""
         s, clock = self.scenario, time.perf_counter
         self.gait.update(self.x_cop, self.ctrl.pitch)
         t1 = clock()
@@ -99,10 +143,10 @@ class HromLoop:
         self.time["mpc"] += clock() - t1
         u0 = res.u0
         xdd = float(self.vlip.com_accel(xv, u0, self.x_cop))
-        x = self.x
         p_b, pdot = x[:3], x[6:9]
         if k == 0:
             x = self._start(p_b, pdot, u0, xdd)
+            x = x if self.readings is None else self.readings.restart(x)  # the sensor starts there
         r_wb, omega = self.plant.pose(x)
         t1 = clock()
         out = self.ctrl.step(
@@ -150,7 +194,7 @@ class HromLoop:
     def model_columns(self, xv: np.ndarray, res, out) -> tuple[float, float, float]:
         """(F_x, F_y, model_pred_x) of the log: eq. 10's thrust and the VLIP's one-step prediction."""
         fx, fy = self.vlip.thrust(xv, res.u0, self.x_cop, self.scenario.slope).tolist()
-        return fx, fy, self.predict(xv, res.u0, self.x_cop)
+        return fx, fy, vlip_prediction(self, xv, res.u0, self.x_cop)
 
     def _off_cone(self, a) -> bool:
         """A fan outside its cone (by more than ``FAN_ANGLE_TOL``) or beyond its thrust limit."""
@@ -160,7 +204,7 @@ class HromLoop:
 
     def _start(self, p_b: np.ndarray, pdot: np.ndarray, u0: np.ndarray, xdd: float) -> np.ndarray:
         """Start at rest in the posture target, on footholds for that posture; the new state."""
-        s, p = self.scenario, self.params
+        s, p = self.scenario, self.model_params
         for _ in range(2):
             feet = self.gait.feet[list(self.gait.stance)]
             pitch0 = self.ctrl.start(p_b, pdot, u0, self.x_cop, xdd, feet)

@@ -39,6 +39,7 @@ from ..geometry import cone_margin, rot_y, rotation_log
 from .gait import DiagonalGait
 from .hrom_loop import HromLoop
 from .scenario import Scenario
+from .sensor import Sensor
 from .summary import controller_statics
 
 
@@ -58,18 +59,27 @@ def posture_target(scenario: Scenario, settings: HromSettings, pitch_range: tupl
 
 
 class MpcLoop(HromLoop):
-    """The state of one closed loop of the HROM MPC on the HROM plant (module docstring)."""
+    """The state of one closed loop of the HROM MPC on the HROM plant (module docstring); ``model``
+    and ``sensor``: what the controller knows (``wair.sim.hrom_loop``'s module docstring)."""
 
-    def __init__(self, scenario: Scenario, settings: HromSettings) -> None:
-        super().__init__(scenario, settings)
-        s, p = scenario, self.params
+    def __init__(
+        self,
+        scenario: Scenario,
+        settings: HromSettings,
+        model: Scenario | None = None,
+        sensor: Sensor | None = None,
+    ) -> None:
+        super().__init__(scenario, settings, model, sensor)
+        s, m, p = scenario, self.model, self.params
         pitch_range = (self.ctrl.pitch_min, self.ctrl.pitch_max)
-        self.pitch_target, self.static_minimum = posture_target(s, settings, pitch_range)
+        self.pitch_target, self.static_minimum = posture_target(m, settings, pitch_range)
         self.hmpc = HromMpc(
-            self.plant.model, s.slope, s.mu, s.horizon, s.dt, pitch_range, self.pitch_target, settings.mpc
+            self.ctrl.model, s.slope, m.mu, s.horizon, s.dt, pitch_range, self.pitch_target, settings.mpc
         )
         self.ctrl.pitch = self.pitch_target
-        self.gait = DiagonalGait(p, self.x_cop, s.stride, settings.swing_height, self.pitch_target)
+        self.gait = DiagonalGait(
+            self.model_params, self.x_cop, s.stride, settings.swing_height, self.pitch_target
+        )
         self.r_target = self.r_ws @ rot_y(self.pitch_target)
         self.x = self.plant.state(self.p_start, self.r_target, self.v_start, np.zeros(3))
         ref = self.ref
@@ -97,13 +107,14 @@ class MpcLoop(HromLoop):
             feet[j] = after if ahead else now
         return stances, feet
 
-    def decide(self, k: int, xv: np.ndarray):
-        """(the step's ``MpcResult`` in the VLIP's terms, xddot (m/s^2), the ``ControlStep``)."""
+    def decide(self, k: int, xv: np.ndarray, x: np.ndarray):
+        """(the step's ``MpcResult`` in the VLIP's terms, xddot (m/s^2), the ``ControlStep``) from
+        the state ``x`` the controller sees (``xv``: its COM along the slope, m, m/s)."""
         s, clock = self.scenario, time.perf_counter
         self.gait.update(self.x_cop, self.pitch_target)
         t1 = clock()
         stances, feet = self.schedule(xv)
-        res = self.hmpc.solve(self.x, self.refs[k + 1 : k + 1 + s.horizon], stances, feet)
+        res = self.hmpc.solve(x, self.refs[k + 1 : k + 1 + s.horizon], stances, feet)
         self.time["mpc"] += clock() - t1
         t1 = clock()
         out, summary = self.control_step(res)

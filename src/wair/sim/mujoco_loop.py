@@ -36,6 +36,7 @@ from .hrom_mpc import MpcLoop
 from .mujoco_plant import MujocoPlant
 from .scenario import Scenario
 from .schema import LoopResult
+from .sensor import Sensor
 from .summary import HROM_CHECKS, hrom_summary
 
 #: Columns the MuJoCo loops add to the HROM log (module docstring).
@@ -103,18 +104,30 @@ class MujocoSteps:
 
 
 class MujocoLoop(MujocoSteps, HromLoop):
-    """The VLIP stack's closed loop on the MuJoCo plant."""
+    """The VLIP stack's closed loop on the MuJoCo plant (``model``, ``sensor``: ``HromLoop``'s)."""
 
-    def __init__(self, scenario: Scenario, settings: HromSettings) -> None:
-        super().__init__(scenario, settings)
+    def __init__(
+        self,
+        scenario: Scenario,
+        settings: HromSettings,
+        model: Scenario | None = None,
+        sensor: Sensor | None = None,
+    ) -> None:
+        super().__init__(scenario, settings, model, sensor)
         self._mujoco()
 
 
 class MujocoMpcLoop(MujocoSteps, MpcLoop):
-    """The HROM MPC's closed loop on the MuJoCo plant."""
+    """The HROM MPC's closed loop on the MuJoCo plant (``model``, ``sensor``: ``HromLoop``'s)."""
 
-    def __init__(self, scenario: Scenario, settings: HromSettings) -> None:
-        super().__init__(scenario, settings)
+    def __init__(
+        self,
+        scenario: Scenario,
+        settings: HromSettings,
+        model: Scenario | None = None,
+        sensor: Sensor | None = None,
+    ) -> None:
+        super().__init__(scenario, settings, model, sensor)
         self._mujoco()
 
 
@@ -122,14 +135,19 @@ def mujoco_loop(
     scenario: Scenario,
     settings: HromSettings | None = None,
     progress: Callable[[int, int], None] | None = None,
+    model: Scenario | None = None,
+    sensor: Sensor | None = None,
 ) -> LoopResult:
     """The scenario's closed loop of ``settings.controller`` on the MuJoCo plant, as
     ``wair.sim.hrom.closed_loop`` runs it on the HROM plant (``progress(done, total)`` about a
-    hundred times, in MPC steps)."""
+    hundred times, in MPC steps); ``model``, ``sensor``: what the controller knows
+    (``wair.sim.hrom_loop``'s module docstring; default: all of the world, exactly)."""
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario: expected a wair.Scenario, got {type(scenario).__name__}")
     settings = HromSettings() if settings is None else settings
-    loop = (MujocoMpcLoop if settings.controller == "hrom-mpc" else MujocoLoop)(scenario, settings)
+    loop = (MujocoMpcLoop if settings.controller == "hrom-mpc" else MujocoLoop)(
+        scenario, settings, model, sensor
+    )
     return drive(loop, progress)
 
 

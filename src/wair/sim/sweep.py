@@ -1,12 +1,13 @@
 """The climb across slopes (and friction coefficients, fan models, controllers) on either plant:
 one parallel runner.
 
-Each scenario runs in its own process of one pool (``concurrent.futures`` with the "spawn"
-start method, so no solver state is shared), or in this process with ``jobs=1``; its summary
-(``wair.sim.summary``) is what comes back. Workers die with their parent: each one watches the
-process that started it and exits when it is gone (killed, even by SIGKILL), so no worker and
-no resource tracker outlives a sweep. Solve times measured with several runs in parallel
-compete for the cores: compare them across rows, not with a run on an idle machine.
+The runs go to the engine of every batch of runs (``wair.sim.engine.Engine``, Dask
+distributed): a local cluster of ``jobs`` worker processes (so no solver state is shared), an
+existing cluster at ``scheduler``, or this process with ``jobs=1``; each run's summary
+(``wair.sim.summary``) is what comes back. The local workers die with the process that started
+them (killed, even by SIGKILL), so no worker outlives a sweep. Solve times measured with several
+runs in parallel compete for the cores: compare them across rows, not with a run on an idle
+machine.
 
 The VLIP's ground reaction forces, tracking and solve times do not depend on the slope (eq. 12:
 the thrusters cancel gravity along and normal to the slope), so across slopes only the thrust
@@ -19,19 +20,12 @@ from __future__ import annotations
 
 import math
 import os
-import threading
-import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict
-from multiprocessing import get_context
 
 from ..control.hrom import HromSettings
+from .engine import Engine
 from .plants import PLANTS
 from .scenario import Scenario
-
-#: How often (s) a worker checks that its parent is alive.
-PARENT_POLL_S = 0.2
 
 
 def parse_slopes(text: str) -> list[float]:
@@ -128,21 +122,6 @@ def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None
     return PLANTS[plant].run(scenario, None, "vlip" if settings is None else settings.controller).summary
 
 
-def _worker(plant: str, fields: dict, settings: dict | None) -> dict:
-    return run_one(plant, Scenario(**fields), None if settings is None else HromSettings(**settings))
-
-
-def _watch_parent(parent: int) -> None:
-    """Pool initializer: a daemon thread that ends this worker when ``parent`` is gone."""
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="wair-parent-watch", daemon=True).start()
-
-
 def _settings(plant: str, settings, n: int) -> list[HromSettings | None]:
     """One ``HromSettings`` (or None: the plant's default) per run; ValueError if ``settings`` is
     neither None, one ``HromSettings`` nor ``n`` of them, or names a controller ``plant`` lacks."""
@@ -165,11 +144,13 @@ def run_sweep(
     jobs: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     settings: HromSettings | Sequence[HromSettings] | None = None,
+    scheduler: str | None = None,
 ) -> list[dict]:
-    """Summaries of ``scenarios`` on ``plant`` (in their order), in up to ``jobs`` processes
-    (default: one per core; ``jobs=1`` runs them here, one after the other). ``progress(done,
-    total)`` after each run; ``settings``: the HROM controller's (default ``HromSettings()``),
-    for every run or one per scenario (``HromSettings.controller``: which controller runs it)."""
+    """Summaries of ``scenarios`` on ``plant`` (in their order), on a local cluster of up to
+    ``jobs`` processes (default: one per core; ``jobs=1`` runs them here, one after the other)
+    or on the cluster of the Dask ``scheduler`` at that address. ``progress(done, total)``
+    after each run; ``settings``: the HROM controller's (default ``HromSettings()``), for every
+    run or one per scenario (``HromSettings.controller``: which controller runs it)."""
     if plant not in PLANTS:
         raise ValueError(f"plant: expected one of {tuple(PLANTS)}, got {plant!r}")
     scenarios = list(scenarios)
@@ -178,28 +159,15 @@ def run_sweep(
             raise ValueError(f"scenarios: expected wair.Scenario items, got {type(s).__name__}")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ValueError(f"jobs: expected an integer >= 1 or None, got {jobs!r}")
+    if jobs is not None and scheduler is not None:
+        raise ValueError("jobs: a cluster at a scheduler's address has its own workers; give one of the two")
     per_run = _settings(plant, settings, len(scenarios))
-    workers = min(jobs or os.cpu_count() or 1, len(scenarios))
-    if workers <= 1:
-        out = []
-        for i, (s, run_settings) in enumerate(zip(scenarios, per_run, strict=True)):
-            out.append(run_one(plant, s, run_settings))
-            if progress is not None:
-                progress(i + 1, len(scenarios))
-        return out
+    workers = None if scheduler is not None else min(jobs or os.cpu_count() or 1, max(len(scenarios), 1))
     results: list[dict | None] = [None] * len(scenarios)
-    plain = [None if s is None else asdict(s) for s in per_run]
-    pool = ProcessPoolExecutor(
-        workers, get_context("spawn"), initializer=_watch_parent, initargs=(os.getpid(),)
-    )
-    try:
-        futures = {pool.submit(_worker, plant, asdict(s), plain[i]): i for i, s in enumerate(scenarios)}
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
+    with Engine(workers, scheduler) as engine:
+        runs = [(plant, s, run_settings) for s, run_settings in zip(scenarios, per_run, strict=True)]
+        for done, (i, summary) in enumerate(engine.results(run_one, runs), 1):
+            results[i] = summary
             if progress is not None:
                 progress(done, len(scenarios))
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)  # an interrupt does not wait for the rest
-        raise
-    pool.shutdown()
     return results  # type: ignore[return-value]
