@@ -72,3 +72,55 @@ def test_to_dict_is_the_files_tables() -> None:
     d = HuskyParams().to_dict()
     assert {k: tuple(v) for k, v in d.items()} == TABLES
     assert d["model"]["inertia"][1][1] == HuskyParams().inertia[1, 1]
+
+
+def _wair(*args: str):
+    import subprocess
+    import sys
+
+    code = "import sys; from wair.cli import main; sys.exit(main(sys.argv[1:]))"
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+
+
+def test_the_command_line_takes_a_robot_file_and_says_its_version(tmp_path) -> None:
+    import json
+
+    import wair
+
+    (tmp_path / "r.toml").write_text("[model]\nmass = 8.4\n")
+    out = tmp_path / "out"
+    done = _wair(
+        "simulate",
+        "--duration",
+        "0.1",
+        "--no-figures",
+        "--params",
+        str(tmp_path / "r.toml"),
+        "--out",
+        str(out),
+    )
+    assert done.returncode == 0, done.stderr
+    block = json.loads((out / "summary.json").read_text())["provenance"]
+    assert block["params"]["model"]["mass"] == 8.4
+    version = _wair("--version")
+    assert version.returncode == 0 and version.stdout.strip() == f"wair {wair.__version__}"
+
+
+def test_a_bad_robot_file_or_figure_option_exits_2_naming_it(tmp_path) -> None:
+    (tmp_path / "r.toml").write_text("[model]\nmas = 8.4\n")
+    bad = _wair(
+        "simulate", "--duration", "0.1", "--params", str(tmp_path / "r.toml"), "--out", str(tmp_path / "o")
+    )
+    assert (
+        bad.returncode == 2 and "unknown key 'mas' in [model]" in bad.stderr and "Traceback" not in bad.stderr
+    )
+    dpi = _wair("simulate", "--duration", "0.1", "--dpi", "0", "--out", str(tmp_path / "o"))
+    assert dpi.returncode == 2 and "--dpi" in dpi.stderr and not (tmp_path / "o").exists()
+
+
+def test_figures_in_another_format(tmp_path) -> None:
+    done = _wair(
+        "simulate", "--duration", "0.2", "--format", "svg", "--dpi", "50", "--out", str(tmp_path / "o")
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "o" / "fig4_world_tracking.svg").read_text()[:100].lstrip().startswith("<?xml")

@@ -133,22 +133,27 @@ def _add_scenario_args(p: argparse.ArgumentParser, defaults):
         help="a push on the HROM's COM, N, slope frame: x along, y lateral, z normal (default 0,0,0)",
     )  # fmt: skip
     p.add_argument("--push-time", type=float, default=defaults.push_time, help="when the push starts, s")
+    p.add_argument("--params", default=None, metavar="ROBOT.toml",
+                   help="the robot: TOML in husky.toml's schema, left-out keys at defaults")  # fmt: skip
     p.add_argument("--push-duration", type=float, default=defaults.push_duration, help="how long it lasts, s")
     return controller
 
 
 def build_parser() -> argparse.ArgumentParser:
     from .params import MU_MAX
+    from .report.provenance import version as _version
     from .sim.scenario import Scenario
 
     d = Scenario()
     parser = _Parser(prog="wair", description="WAIR VLIP climb: QP-MPC on ProxSuite, simulation and figures.")
+    parser.add_argument("--version", action="version", version=f"wair {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="{simulate,sweep,design,montecarlo}")
     ps = sub.add_parser("simulate", help="run one climb, write its log, summary and figures")
     ps.add_argument("--slope", type=float, default=d.slope_deg, help="slope angle, degrees in [0, 90]")
     ps.add_argument("--mu", type=float, default=d.mu, help=f"friction coefficient in (0, {MU_MAX:g}]")
     _add_scenario_args(ps, d)
     ps.add_argument("--no-figures", action="store_true", help="write the log and summary only")
+    _add_figure_args(ps)
     ps.add_argument("--out", default="out/sim", help="output folder (default out/sim)")
     pw = sub.add_parser("sweep", help="run the climb across slopes, write a table and a plot")
     pw.add_argument("--slopes", default="0:90:10", help="START:STOP:STEP (stop included) or a,b,c; degrees")
@@ -171,9 +176,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--scheduler", default=None, metavar="ADDRESS", help="run on that Dask cluster (tcp://host:8786)"
     )
     pw.add_argument("--out", default="out/sweep", help="output folder (default out/sweep)")
+    _add_figure_args(pw)
     _add_design_parser(sub)
     _add_montecarlo_parser(sub)
     return parser
+
+
+def _add_figure_args(p: argparse.ArgumentParser) -> None:
+    """--format and --dpi of a command's figures (``wair.report.figures.FigureFormat`` checks them)."""
+    from .report.figures import DPI, FORMATS
+
+    p.add_argument("--format", choices=FORMATS, default="png", help="the figures' format; animations: GIF")
+    p.add_argument("--dpi", type=int, default=DPI, help=f"the figures' dots per inch (default {DPI})")
 
 
 def _add_design_parser(sub) -> None:
@@ -230,12 +244,18 @@ def _checked(make, *args, **kwargs):
 
 
 def _scenario(args, slope: float, mu: float):
+    """The run's Scenario from the options (and --format, --dpi checked: before any run)."""
+    from .params import HuskyParams
+    from .report.figures import FigureFormat
     from .sim.scenario import Scenario
 
+    _checked(FigureFormat, args.format, args.dpi)
+    robot = {} if args.params is None else _checked(HuskyParams.from_toml, args.params).to_dict()
     return _checked(
         Scenario, slope_deg=slope, mu=mu, horizon=args.horizon, dt=args.dt, duration=args.duration,
         discretisation=args.discretisation, qp_form=args.qp_form,
         push_force=args.push_force, push_time=args.push_time, push_duration=args.push_duration,
+        params={k: v for table in robot.values() for k, v in table.items()},
     )  # fmt: skip
 
 
@@ -297,9 +317,9 @@ def cmd_simulate(args) -> int:
     t0 = time.perf_counter()
     with out as tmp:
         run = PLANTS[args.plant].run(scenario, Progress(f"{args.plant} simulate"), controller)
-        t_fig = time.perf_counter()
-        outputs.WRITERS[args.plant](run, tmp, not args.no_figures, Progress("figures "))
-        figures = "" if args.no_figures else f"; figures {time.perf_counter() - t_fig:.1f} s"
+        t_fig, figs = time.perf_counter(), not args.no_figures
+        outputs.WRITERS[args.plant](run, tmp, figs, Progress("figures "), args.format, args.dpi)
+        figures = f"; figures {time.perf_counter() - t_fig:.1f} s" if figs else ""
         print(outputs.format_run(run.summary) + figures)
         out.commit()
     return _report(out.path, time.perf_counter() - t0, run.summary, f"wair {args.command}")
@@ -320,7 +340,8 @@ def cmd_sweep(args) -> int:
         bar = Progress(f"sweep {len(scenarios)} runs")
         with _reachable(args.scheduler):
             summaries = sweep.run_sweep(scenarios, args.plant, args.jobs, bar, per_run, args.scheduler)
-        print(outputs.write_sweeps(summaries, tmp, args.compare_controllers or args.deflection is not None))
+        chart = args.compare_controllers or args.deflection is not None
+        print(outputs.write_sweeps(summaries, tmp, chart, format=args.format, dpi=args.dpi))
         out.commit()
     return _report(out.path, time.perf_counter() - t0)
 
