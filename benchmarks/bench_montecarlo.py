@@ -171,7 +171,7 @@ def main() -> None:
         "",
         f"Scaling efficiency of 2 workers: {r_two / (2 * r_one):.0%} against 1 Dask worker, "
         f"{r_two / (2 * r_here):.0%} against the runs made here (ideal: 100 %).",
-        f"Dask's cost on one worker: {1 - r_one / r_here:.0%} of the rate here.",
+        f"Rate on one Dask worker over the rate here: {r_one / r_here:.2f} (1: Dask costs a run nothing).",
         f"Wall time of a run here: median {np.median(walls):.3f} s, p99 {np.percentile(walls, 99):.3f} s "
         f"({len(walls)} runs).",
         "",

@@ -242,9 +242,8 @@ def test_noise_changes_what_the_controller_sees_not_the_plants_chain() -> None:
 
 
 def test_a_model_equal_to_the_world_changes_nothing_and_a_perfect_sensor_passes_the_state() -> None:
-    """A controller's model equal to the world gives the run without one (to the QP solvers'
-    tolerance: ProxSuite's last bits depend on where in memory its workspace lies); a sensor of no
-    delay and no noise hands the controller the plant's very state objects."""
+    """A controller's model equal to the world gives the run without one, to the bit; a sensor of
+    no delay and no noise hands the controller the plant's very state objects."""
     s, settings = Scenario(duration=0.3), HromSettings()
     plain = drive(HromLoop(s, settings)).log
     log = drive(HromLoop(s, settings, s)).log
@@ -252,7 +251,7 @@ def test_a_model_equal_to_the_world_changes_nothing_and_a_perfect_sensor_passes_
         if column.dtype == object:
             assert column.tolist() == log[name].tolist(), name
         elif not name.endswith("_us"):
-            np.testing.assert_allclose(log[name], column, rtol=1e-6, atol=1e-9, err_msg=name)
+            assert np.array_equal(log[name], column, equal_nan=True), name
     loop = HromLoop(Scenario(duration=0.1), settings, None, Sensor())
     seen, true = _recorded(loop)
     drive(loop)
@@ -291,17 +290,10 @@ def test_the_mujoco_loops_take_the_sensor_too() -> None:
 
 # ---------------------------------------------------------------------------------- the engine and seeds
 def _same_table(a: list[dict], b: list[dict]) -> None:
-    """Equal rows: the samples and verdicts exactly, the closed loops' figures to 1e-6 (ProxSuite's
-    last bits depend on where in memory its workspace lies, and its iterations stop at a tolerance:
-    the same run after another in a process may differ by ~1e-8 there)."""
+    """Equal rows, every value to the bit (NaN-free: a missing value is None)."""
     assert len(a) == len(b)
     for x, y in zip(a, b, strict=True):
-        assert x.keys() == y.keys()
-        for key in x:
-            if key in montecarlo.RESULT_COLUMNS and isinstance(x[key], float):
-                assert y[key] == pytest.approx(x[key], rel=1e-6, abs=1e-9), key
-            else:
-                assert x[key] == y[key], key
+        assert x == y, {k: (x[k], y[k]) for k in x if x[k] != y[k]}
 
 
 def test_the_same_seed_gives_the_same_table_on_one_or_two_workers_or_a_cluster(tmp_path) -> None:
