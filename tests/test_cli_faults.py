@@ -104,6 +104,8 @@ def test_sigkill_at_every_commit_step_and_at_random_moments(tmp_path, reference)
 
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_during_the_run_cleans_up_and_keeps_the_previous_results(tmp_path, reference, sig, status):
+    if signal.getsignal(sig) == signal.SIG_IGN:  # a background job of a shell: the CLI keeps it ignored
+        pytest.skip(f"{sig.name} is ignored here and in every child; the CLI honours that, as nohup asks")
     out = tmp_path / "sim"
     assert _start(out, SLOPES[0]).wait(30) == 0
     p = _start(out, SLOPES[1], pause=0.05)
