@@ -28,7 +28,7 @@ from ..dynamics.vlip import Vlip
 from ..geometry import cone_margin, euler_zyx, rot_y, slope_rotation
 from .gait import DiagonalGait
 from .plant import HromPlant
-from .scenario import Scenario, cop_rule, rk4_step
+from .scenario import Scenario, cop_rule
 from .schema import LOG_COLUMNS, LoopResult, hrom_columns
 from .sensor import Sensor
 from .summary import FAN_ANGLE_TOL, HROM_CHECKS
@@ -69,17 +69,17 @@ def as_built(out: ControlStep, fan_limit: float, mu: float) -> ControlStep:
     )
 
 
+#: The RK4 steps of the VLIP's one-step prediction (``vlip_prediction``).
+_ONE_STEP = np.array([1.0])
+
+
 def vlip_prediction(loop: HromLoop, xv: np.ndarray, u0: np.ndarray, x_cop: float) -> float:
-    """The VLIP's x one MPC step after ``xv`` with ``u0`` held: one RK4 step of dt of eq. 12
-    (with the input held it is linear with rate sqrt(lambda_y / (m y0)) ~ 1-3 rad/s, so one
-    step of 10 ms has a relative error of about (rate h)^5 / 120 < 1e-10)."""
-    state, ucop, f, par = np.empty(2), np.array([x_cop]), loop.vlip_accel, loop.vlip.parameter_vector
-
-    def accel(x: float, xdot: float) -> float:
-        state[0], state[1] = x, xdot
-        return f(state, u0, ucop, par).item()
-
-    return rk4_step(accel, float(xv[0]), float(xv[1]), loop.scenario.dt)[0]
+    """The VLIP's x one MPC step after ``xv`` with ``u0`` held: one RK4 step of dt of eq. 12, by the
+    generated ``vlip_com_accel_rk4`` (with the input held it is linear with rate
+    sqrt(lambda_y / (m y0)) ~ 1-3 rad/s, so one step of 10 ms has a relative error of about
+    (rate h)^5 / 120 < 1e-10)."""
+    step = np.array([loop.scenario.dt])
+    return float(loop.vlip_step(xv, u0, np.array([x_cop]), step, _ONE_STEP, loop.vlip.parameter_vector)[0])
 
 
 class HromLoop:
@@ -101,7 +101,7 @@ class HromLoop:
         self.world_limits = None if model is None else (p.thruster_max_thrust, scenario.mu)  # ``as_built``
         self.readings = None if sensor is None else sensor.readings()
         self.vlip = Vlip(q, settings.emitter)
-        self.vlip_accel = self.vlip.kernel("vlip_com_accel")
+        self.vlip_step = self.vlip.kernel("vlip_com_accel_rk4")
         self.mpc = self.model.mpc(self.vlip)
         self.ctrl = HromController(chart, q, scenario.slope, self.model.mu, settings, scenario.stride)
         self.ref = scenario.reference_states()
