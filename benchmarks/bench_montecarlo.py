@@ -31,7 +31,7 @@ import numpy as np
 import pyarrow
 from _report import RESULTS, machine, write_result
 
-from wair import cli
+from wair.cli import command as cli
 from wair.sim import montecarlo, uncertainty
 from wair.sim.engine import Engine
 

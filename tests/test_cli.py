@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,7 +17,7 @@ import pytest
 from PIL import Image
 
 import wair
-from wair import cli
+from wair.cli import command as cli
 from wair.report.files import read_log
 from wair.report.folder import MARKER
 from wair.report.vlip_figures import FIGURES
@@ -25,6 +27,15 @@ REQUIRED_LOG = ("t", "x", "xdot", "x_ref", "xdot_ref", "x_cop", "lambda_x", "lam
                 "solve_us", "iterations", "status")  # fmt: skip
 REQUIRED_SUMMARY = ("steps", "qp_failures", "solve_time_us", "iterations", "tracking", "friction_cone",
                     "min_normal_force_N", "thrust_N", "wall_time_s", "inputs")  # fmt: skip
+
+
+def _messages(err: str) -> str:
+    """stderr without the progress lines (``LABEL: P% (K/N) T s``, written when it is not a terminal)."""
+    return "".join(
+        line
+        for line in err.splitlines(True)
+        if not re.fullmatch(r"[\w ]+: \d+% \(\d+/\d+\) [\d.]+ s\n?", line)
+    )
 
 
 def _wair_script() -> str:
@@ -115,7 +126,9 @@ def test_no_figures_and_replacing_an_existing_folder(tmp_path, capsys):
     assert _leftovers(tmp_path) == ["sim"]
     printed = capsys.readouterr()
     assert str(out) in printed.out and "log.csv" in printed.out and "summary.json" in printed.out
-    assert printed.err == ""  # quiet when stderr is not a terminal
+    lines = printed.err.splitlines()  # stderr is not a terminal: a line a tenth, no bar
+    assert lines and all(line.startswith("vlip simulate: ") for line in lines) and "\r" not in printed.err
+    assert lines[-1].startswith("vlip simulate: 100% (20/20) ") and len(lines) <= 10
 
 
 @pytest.mark.parametrize(
@@ -184,7 +197,7 @@ def test_interrupt_keeps_the_previous_results(tmp_path, monkeypatch, capsys):
     capsys.readouterr()
     assert cli.main(["simulate", "--duration", "0.2", "--out", str(out)]) == 130
     err = capsys.readouterr().err
-    assert err == f"wair simulate: interrupted by SIGINT; --out {out} keeps its previous results\n"
+    assert _messages(err) == f"wair simulate: interrupted by SIGINT; --out {out} keeps its previous results\n"
     assert (out / "log.csv").read_text() == before and _leftovers(tmp_path) == ["sim"]
 
 
@@ -200,7 +213,8 @@ def test_a_stdout_that_fails_cannot_stop_the_results(tmp_path, monkeypatch, caps
     out = tmp_path / "sim"
     assert cli.main(["simulate", "--duration", "0.1", "--no-figures", "--out", str(out)]) == 0
     assert _leftovers(out) == ["log.csv", "summary.json"]
-    assert capsys.readouterr().err == ""  # a closed pipe is no error (`wair ... | head`)
+    err = capsys.readouterr().err  # a closed pipe is no error (`wair ... | head`): only progress lines
+    assert all(line.startswith("vlip simulate: ") for line in err.splitlines()), err
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
@@ -226,7 +240,8 @@ def test_failure_midway_leaves_nothing(tmp_path, monkeypatch, capsys):
     assert cli.main(["simulate", "--duration", "0.1", "--out", str(out)]) == 1
     err = capsys.readouterr().err
     assert (
-        err == f"wair simulate: failed: RuntimeError: figure failed; --out {out} keeps its previous results\n"
+        _messages(err)
+        == f"wair simulate: failed: RuntimeError: figure failed; --out {out} keeps its previous results\n"
     )
     assert _leftovers(tmp_path) == []  # neither the temporary folder nor the created parent
 
@@ -377,8 +392,14 @@ def test_progress_bar_on_a_terminal():
     for k in range(1, 11):
         bar(k, 10)
     assert "100%" in tty.text and "10/10" in tty.text and tty.text.endswith("\n") and "\r" in tty.text
-    quiet = cli.Progress("run", stream=types.SimpleNamespace(isatty=lambda: False))
-    quiet(1, 2)  # writes nothing (the namespace has no write)
+    log = io.StringIO()  # not a terminal: a line each tenth done, whatever the calls
+    lines = cli.Progress("run ", stream=log)
+    for k in range(1, 38):
+        lines(k, 37)
+    assert [line.split(" (")[0] for line in log.getvalue().splitlines()] == [
+        f"run: {p}%" for p in (10, 21, 32, 40, 51, 62, 70, 81, 91, 100)
+    ]
+    cli.Progress("run", stream=types.SimpleNamespace(isatty=lambda: False))(1, 2)  # no write: no error
     tty.text = ""
     half = cli.Progress("run", stream=tty)
     half(3, 10)  # then the run fails: the error starts a line of its own

@@ -9,7 +9,7 @@ import math
 import pytest
 from PIL import Image
 
-from wair import cli
+from wair.cli import command as cli
 from wair.report.design import COLUMNS, design_cases, design_row
 
 REQUIRED = ("slope_deg", "mu", "deflection_deg", "stance", "min_total_thrust_N", "min_max_fan_thrust_N",

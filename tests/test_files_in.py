@@ -78,7 +78,7 @@ def _wair(*args: str):
     import subprocess
     import sys
 
-    code = "import sys; from wair.cli import main; sys.exit(main(sys.argv[1:]))"
+    code = "import sys; from wair.cli.command import main; sys.exit(main(sys.argv[1:]))"
     return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from wair import cli
+from wair.cli import command as cli
 from wair.report import climb_chart
 from wair.report.files import read_log
 from wair.report.folder import MARKER
@@ -72,7 +72,7 @@ def test_options_a_plant_does_not_take_exit_2_with_one_line(tmp_path, capsys, ar
 def test_help_imports_no_simulator() -> None:
     code = (
         "import sys\n"
-        "from wair import cli\n"
+        "from wair.cli import command as cli\n"
         "cli.build_parser().parse_args(['simulate', '--plant', 'hrom', '--controller', 'hrom-mpc'])\n"
         "print(sorted(m for m in sys.modules if m.startswith(('wair.sim.plants', 'wair.sim.hrom', "
         "'wair.control.hrom'))))\n"

@@ -18,7 +18,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from wair import cli
+from wair.cli import command as cli
 from wair.control.hrom import HromSettings
 from wair.report.montecarlo import wilson_interval
 from wair.sim import montecarlo, uncertainty

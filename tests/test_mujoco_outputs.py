@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 
-from wair import cli
+from wair.cli import command as cli
 from wair.report.files import read_log
 from wair.report.render import NAME, render_run
 

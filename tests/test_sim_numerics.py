@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from wair import cli
+from wair.cli import command as cli
 from wair.sim.scenario import SPEED_ERROR_MAX, Scenario
 from wair.sim.summary import CHECK_TOL
 from wair.sim.vlip import simulate

@@ -15,7 +15,7 @@ from pathlib import Path
 import distributed
 import pytest
 
-from wair import cli
+from wair.cli import command as cli
 from wair.sim import sweep
 from wair.sim.scenario import Scenario
 
@@ -144,14 +144,14 @@ def test_workers_die_with_their_parent() -> None:
 
 
 def test_the_cli_offers_the_plants_of_the_one_table():
-    from wair import cli
+    from wair.cli import options as cli
     from wair.sim.plants import PLANTS
 
     assert cli.PLANT_NAMES == tuple(PLANTS)
 
 
 def test_the_cli_offers_the_controllers_of_each_plant():
-    from wair import cli
+    from wair.cli import options as cli
     from wair.control.hrom import CONTROLLERS
     from wair.sim.plants import PLANTS
 

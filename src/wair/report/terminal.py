@@ -1,4 +1,4 @@
-"""What a command shows on the terminal and how it is stopped: its progress bar (``Progress``),
+"""What a command shows on the terminal and how it is stopped: its progress (``Progress``),
 streams whose failing writes cannot stop it (``SafeStream``, ``one_line``), signals that unwind
 it (``signals_raise``) and the figures' backend pinned for it (``matplotlib_agg``)."""
 
@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -15,20 +16,26 @@ from typing import TextIO
 
 
 class Progress:
-    """A tqdm progress bar on ``stream`` (stderr) when it is a terminal; silent otherwise.
+    """Progress on ``stream`` (stderr): a tqdm bar when it is a terminal; otherwise (a log, CI) a
+    line ``LABEL: 30% (3/10) 1.2 s`` each time another tenth of the work is done.
 
-    ``bar(done, total)`` sets the bar to ``done`` of ``total`` (the callback every run takes)."""
+    ``bar(done, total)`` sets the progress to ``done`` of ``total`` (the callback every run takes)."""
 
     _open: weakref.WeakSet[Progress] = weakref.WeakSet()
 
     def __init__(self, label: str, stream: TextIO | None = None) -> None:
         self.stream = sys.stderr if stream is None else stream
-        self.label = label
-        self.active = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.label = label.strip()
+        self.terminal = bool(getattr(self.stream, "isatty", lambda: False)())
         self._bar = None
+        self._tenths = 0  # tenths of the work reported by lines
+        self._t0 = time.perf_counter()
 
     def __call__(self, done: int, total: int) -> None:
-        if not self.active or total <= 0:
+        if total <= 0:
+            return
+        if not self.terminal:
+            self._line(min(done, total), total)
             return
         if self._bar is None:
             from tqdm import tqdm
@@ -40,6 +47,21 @@ class Progress:
         self._bar.update(min(done, total) - self._bar.n)
         if done >= total:
             self.close()
+
+    def _line(self, done: int, total: int) -> None:
+        tenths = 10 * done // total
+        if tenths <= self._tenths:
+            return
+        self._tenths = tenths
+        wall = time.perf_counter() - self._t0
+        try:
+            print(
+                f"{self.label}: {100 * done // total}% ({done}/{total}) {wall:.1f} s",
+                file=self.stream,
+                flush=True,
+            )
+        except (OSError, ValueError, AttributeError):  # a log that cannot be written stops no run
+            pass
 
     def close(self) -> None:
         """End the bar's line (a message that follows starts on a line of its own)."""
