@@ -140,7 +140,8 @@ def test_a_diverging_run_exits_1_with_its_results_written(tmp_path, capsys) -> N
         assert cli.main([*args, "--duration", duration, "--out", str(out)]) == 1
         assert time.perf_counter() - t0 < 10.0
         captured = capsys.readouterr()
-        assert "the run failed: tracking" in captured.err and captured.err.count("\n") == 1
+        messages = [line for line in captured.err.splitlines() if "% (" not in line]  # less the progress
+        assert len(messages) == 1 and "the run failed: tracking" in messages[0], captured.err
         assert "FAILED" in captured.out
         summary = json.loads((out / "summary.json").read_text())
         assert summary["success"] is False and summary["failure"]["constraint"] == "tracking"

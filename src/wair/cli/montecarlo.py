@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import fields
+from pathlib import Path
 
 from ..report.folder import OutputDir
 from ..report.terminal import Progress
@@ -57,8 +57,7 @@ def _spec(args: argparse.Namespace) -> dict:
             raise options.UsageError(
                 f"--scenario: the spec {args.spec} has a [scenario] table too; give the nominal climb once"
             )
-        nominal = options.base_scenario(args)
-        spec["scenario"] = {f.name: getattr(nominal, f.name) for f in fields(nominal)}
+        spec["scenario"] = options.base_scenario(args).to_dict()
     elif args.params is not None:
         table = dict(spec.get("scenario", {}))
         table["params"] = dict(table.get("params", {})) | options.robot_params(args)
@@ -76,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
     (controller,) = options.controllers(args)
     style = options.figure_format(args)
     where = f"--spec {args.spec or '(default)'}"
-    study = options.checked(uncertainty.study, _spec(args), args.plant, controller, where)
+    folder = "." if args.spec is None else Path(args.spec).parent
+    study = options.checked(uncertainty.study, _spec(args), args.plant, controller, where, folder)
     engine = options.checked(Engine, args.workers, args.scheduler)
     out = OutputDir(args.out)
     identity = {"spec": study.to_dict(), "seed": args.seed, "plant": args.plant, "controller": controller}

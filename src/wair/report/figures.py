@@ -128,9 +128,10 @@ def finish(ax, fontsize: float = 7, with_legend: bool = True, **kw) -> bool:
     return False
 
 
-def step_marks(ax, t_step: float, duration: float) -> None:
-    """A dotted line at the reference's velocity step ``t_step`` (s) if it is within the run."""
-    if 0 < t_step < duration:
+def step_marks(ax, t_step: float | None, duration: float) -> None:
+    """A dotted line at the reference's velocity step ``t_step`` (s) if it is within the run (None:
+    a reference profile, no step)."""
+    if t_step is not None and 0 < t_step < duration:
         ax.axvline(t_step, color="0.6", lw=0.8, ls=":", zorder=0)
 
 

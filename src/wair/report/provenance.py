@@ -1,7 +1,8 @@
 """What made a run, recorded in its ``summary.json`` under ``"provenance"``: wair's version, the
 git commit of the checkout it ran from, the platform, and the inputs in full (the scenario, the
 robot's parameters, the controller's settings, the seed of any randomness), so that
-``wair.load`` can rebuild them and a rerun reproduces the run."""
+``wair.load`` can rebuild them and a rerun reproduces the run. A reference profile is recorded
+as its values (``Scenario.reference_knots`` or ``reference_table``: a CSV's rows, not its path)."""
 
 from __future__ import annotations
 

@@ -230,7 +230,7 @@ def fig4_world_tracking(log: dict, scenario, params, plant: str = "VLIP", contro
     ax.plot(t, 1e3 * (Vz - Vzr), label="Zdot - ref")
     ax.set_ylabel("velocity error (mm/s)")
     for ax in axs.flat:
-        step_marks(ax, scenario.t_step, scenario.duration)
+        step_marks(ax, scenario.step_time, scenario.duration)
         ax.grid(alpha=0.3)
         legend(ax, fontsize=8)
     for ax in axs[1]:
@@ -269,7 +269,7 @@ def fig5_cop_tracking(log: dict, scenario, params, plant: str = "VLIP", controll
     ax.set_xlabel("time (s)")
     legend(ax, fontsize=8)
     for ax in axs:
-        step_marks(ax, scenario.t_step, scenario.duration)
+        step_marks(ax, scenario.step_time, scenario.duration)
         ax.grid(alpha=0.3)
     fig.suptitle(_named("Fig. 5: position tracking in the COP frame", plant, controller))
     return fig
@@ -300,7 +300,7 @@ def fig6_forces(log: dict, scenario, params, plant: str = "VLIP", controller: st
     source = "(the log's F_x, F_y)" if controller else "from eq. 10"
     ax.set_title(f"thruster forces {source} ({scenario.slope_deg:g} deg slope)")
     for ax in axs:
-        step_marks(ax, scenario.t_step, scenario.duration)
+        step_marks(ax, scenario.step_time, scenario.duration)
         ax.grid(alpha=0.3)
         legend(ax, fontsize=8)
     fig.suptitle(_named("Fig. 6: ground reaction and thruster forces", plant, controller))
@@ -339,7 +339,7 @@ def fig7_friction_cone(log: dict, scenario, params, plant: str = "VLIP", control
     ax.set_xlabel("time (s)")
     ax.set_ylabel("friction ratio (-)")
     ax.set_title("friction use over time")
-    step_marks(ax, scenario.t_step, scenario.duration)
+    step_marks(ax, scenario.step_time, scenario.duration)
     for ax in axs:
         ax.grid(alpha=0.3)
     figure_legend(fig, axs, ncol=4)
@@ -386,7 +386,7 @@ def fig8_solver(log: dict, scenario, params, plant: str = "VLIP", controller: st
     for a in (ax, ax2, ax3):
         a.grid(alpha=0.3)
     for a in (ax, ax2):
-        step_marks(a, scenario.t_step, scenario.duration)
+        step_marks(a, scenario.step_time, scenario.duration)
     figure_legend(fig, [ax], ncol=3)
     fig.suptitle(_named("Fig. 8: solve times and iterations", plant, controller))
     return fig

@@ -5,10 +5,17 @@ Frames and units: slope frame, x along the slope (m, up), the VLIP's y normal to
 angles in radians, except ``Scenario.slope_deg`` (degrees, the boundary with the command line);
 ``Scenario.slope`` is the same angle in radians, the one the code uses.
 
-- Reference: along the slope from the initial COM position ``x0``, at ``v_initial`` (0.2 m/s)
+- Reference (``Scenario.reference``, the one source of every plant's and controller's
+  reference): along the slope from the initial COM position ``x0``, at ``v_initial`` (0.2 m/s)
   until ``t_step`` (5 s), then at ``v_final`` (0.4 m/s); the position is continuous, the velocity
-  steps. The robot starts on the reference (``xdot0`` = ``v_initial`` unless given). The MPC sees
-  the reference states at the next ``horizon`` sample times (so it previews the step).
+  steps. Or a profile instead of the step (at most one; the step's three fields then keep their
+  defaults, unused): ``reference_knots``, (t s, v m/s) knots of a piecewise-linear velocity whose
+  position is integrated exactly from ``x0`` (quadratic between knots); or ``reference_table``,
+  (t s, x m, xdot m/s) rows, each column interpolated linearly, its first x at ``x0`` (within
+  1 nm). Both start at t = 0 with times strictly increasing, speeds within ``SPEED_MAX``; after
+  the last time the last velocity is held. The robot starts on the reference (``xdot0`` = the
+  reference's velocity at t = 0 unless given). The MPC sees the reference states at the next
+  ``horizon`` sample times (so it previews the step). Files: ``wair.sim.scenario_file``.
 - COP rule (fixed footholds): the COP is the midpoint of the stance pair of footholds. At each
   MPC step, before solving, whenever the COM is more than half a ``stride`` ahead of the COP,
   the footholds step forward by strides until it is not (and back if the COM is more than half
@@ -28,10 +35,12 @@ return noise.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
-from typing import TypeVar
+from os import PathLike
+from typing import Self, TypeVar
 
 import numpy as np
 
@@ -57,6 +66,10 @@ WEIGHT_MIN, WEIGHT_MAX = 1e-9, 1e12
 RESOLUTION_MAX = 0.5
 #: Largest number of MPC steps of a run, and of plant steps per MPC step.
 MAX_STEPS, MAX_SUBSTEPS = 10_000_000, 10_000
+#: Columns of the reference profiles: velocity knots, and rows of a table (and of its CSV).
+KNOT_COLUMNS, TABLE_COLUMNS = ("t", "v"), ("t", "x", "xdot")
+#: Largest |x0 - x| (m) of a reference table's first row: it starts where the robot does.
+TABLE_START_TOLERANCE = 1e-9
 
 Number = int | float | np.integer | np.floating
 
@@ -78,7 +91,9 @@ class Scenario:
     v_final: float = 0.4  # m/s
     t_step: float = 5.0  # s
     x0: float = 0.0  # m, initial COM position (the reference starts here)
-    xdot0: float | None = None  # m/s, initial COM velocity; None: v_initial
+    xdot0: float | None = None  # m/s, initial COM velocity; None: the reference's at t = 0
+    reference_knots: tuple[tuple[float, float], ...] = ()  # (t s, v m/s), instead of the step
+    reference_table: tuple[tuple[float, float, float], ...] = ()  # (t s, x m, xdot m/s), instead
     # Footholds and COP.
     stride: float = 0.2  # m
     foot_spacing: float = 0.3  # m, hind to front foothold (figures only)
@@ -112,6 +127,7 @@ class Scenario:
         _check_push(self)
         _check_numbers(self)
         _check_steps(self)
+        _check_profiles(self)
         for name, allowed in (
             ("discretisation", DISCRETISATIONS),
             ("linearise_about", _mpc.LINEARISE_ABOUT),
@@ -158,13 +174,25 @@ class Scenario:
         return max(1, int(math.ceil(self.dt / self.plant_dt - 1e-9)))
 
     @property
+    def step_time(self) -> float | None:
+        """When the reference's velocity steps, s (``t_step``); None when a profile replaces the step."""
+        return None if self.reference_knots or self.reference_table else self.t_step
+
+    @property
     def initial_speed(self) -> float:
-        """xdot0, m/s (``v_initial`` unless given)."""
-        return float(self.v_initial if self.xdot0 is None else self.xdot0)
+        """xdot0, m/s (the reference's velocity at t = 0 unless given)."""
+        return float(self.reference(0.0)[1] if self.xdot0 is None else self.xdot0)
 
     def reference(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """Reference position (m) and velocity (m/s) along the slope at times ``t`` (s)."""
+        """Reference position (m) and velocity (m/s) along the slope at times ``t`` (s, >= 0): the
+        step, or the profile of ``reference_knots`` or ``reference_table`` (module docstring)."""
         t = np.asarray(t, dtype=float)
+        if self.reference_knots:
+            return _knots_reference(np.array(self.reference_knots), self.x0, t)
+        if self.reference_table:
+            tk, xk, vk = np.array(self.reference_table).T
+            after = np.where(t > tk[-1], vk[-1] * (t - tk[-1]), 0.0)
+            return np.interp(t, tk, xk) + after, np.interp(t, tk, vk)
         before = t < self.t_step
         x = np.where(
             before,
@@ -213,20 +241,38 @@ class Scenario:
         return None
 
     def to_dict(self) -> dict:
-        """The inputs as plain JSON-ready values (``xdot0`` resolved, arrays as lists)."""
+        """The inputs as plain JSON-ready values (``xdot0`` resolved, tuples and arrays as lists)."""
         params = {k: np.asarray(v).tolist() for k, v in self.params.items()}
         return asdict(self) | {
             "xdot0": self.initial_speed,
             "params": params,
             "push_force": list(self.push_force),
+            "reference_knots": [list(row) for row in self.reference_knots],
+            "reference_table": [list(row) for row in self.reference_table],
         }
 
-    def replace(self, **overrides) -> Scenario:
-        """A copy with some fields changed (validated); ValueError naming unknown fields."""
-        unknown = sorted(set(overrides) - {f.name for f in fields(Scenario)})
+    def replace(self, **overrides) -> Self:
+        """A copy of the same class with some fields changed (validated); ValueError naming
+        unknown fields."""
+        unknown = sorted(set(overrides) - {f.name for f in fields(self)})
         if unknown:
             raise ValueError(f"unknown scenario field(s) {unknown}")
-        return Scenario(**(asdict(self) | overrides))
+        return dataclasses.replace(self, **overrides)
+
+    @classmethod
+    def from_toml(cls, path: str | PathLike) -> Self:
+        """The scenario of a TOML file (schema: ``wair.sim.scenario_file``); fields the file leaves
+        out keep their defaults. ValueError naming the file and the key on an unknown key or a bad
+        value."""
+        from .scenario_file import read_scenario
+
+        return read_scenario(cls, path)
+
+    def to_toml(self, path: str | PathLike) -> None:
+        """Write every field to ``path``; ``from_toml`` reads back the same scenario to the bit."""
+        from .scenario_file import write_scenario
+
+        write_scenario(self, path)
 
 
 def _check_numbers(s: Scenario) -> None:
@@ -258,6 +304,76 @@ def _check_numbers(s: Scenario) -> None:
         raise ValueError(
             f"relinearise_dlambda: expected a number >= 0 (N, inf allowed), got {s.relinearise_dlambda!r}"
         )
+
+
+def _check_profiles(s: Scenario) -> None:
+    """Refuse a bad reference profile, two of them, or a profile with the step's fields changed."""
+    knots = check_profile("reference_knots", s.reference_knots, KNOT_COLUMNS)
+    table = check_profile("reference_table", s.reference_table, TABLE_COLUMNS)
+    object.__setattr__(s, "reference_knots", knots)
+    object.__setattr__(s, "reference_table", table)
+    if knots and table:
+        raise ValueError("reference_table: expected one reference profile, got reference_knots too")
+    if not (knots or table):
+        return
+    name = "reference_knots" if knots else "reference_table"
+    for f in fields(s):
+        if f.name in ("v_initial", "v_final", "t_step") and getattr(s, f.name) != f.default:
+            raise ValueError(
+                f"{f.name}: the step is not used with {name}: expected its default {f.default!r}"
+            )
+    if table and abs(table[0][1] - s.x0) > TABLE_START_TOLERANCE:
+        raise ValueError(
+            f"reference_table: row 1: x = {table[0][1]!r} m, expected the initial COM position "
+            f"x0 = {s.x0!r} m (the reference starts where the robot does: set x0)"
+        )
+    if knots:
+        with np.errstate(over="ignore", invalid="ignore"):  # refused just below
+            at_knots = _knots_reference(np.array(knots), s.x0, np.array([row[0] for row in knots]))
+        if not np.all(np.isfinite(at_knots)):
+            raise ValueError(
+                "reference_knots: times too close (an infinite acceleration) or too far apart (an "
+                "infinite position) for a finite reference"
+            )
+
+
+def check_profile(
+    name: str, rows: Sequence, columns: tuple[str, ...], labels: Sequence[str] | None = None
+) -> tuple[tuple[float, ...], ...]:
+    """``rows`` of a reference profile as tuples of floats, checked: each row ``len(columns)``
+    finite numbers (``columns`` names them: ``KNOT_COLUMNS`` or ``TABLE_COLUMNS``), the first time
+    0 s, times strictly increasing, speeds (the last column) within ``SPEED_MAX``. ValueError
+    naming ``name`` and the row (``labels[i]``, default "row i+1")."""
+    if isinstance(rows, str) or not isinstance(rows, Sequence | np.ndarray):
+        raise ValueError(f"{name}: expected a list of ({', '.join(columns)}) rows, got {rows!r}")
+    out: list[tuple[float, ...]] = []
+    for i, row in enumerate(rows):
+        where = f"{name}: {labels[i] if labels else f'row {i + 1}'}"
+        ok = isinstance(row, Sequence | np.ndarray) and not isinstance(row, str) and len(row) == len(columns)
+        if not (ok and all(isinstance(v, Number) and not isinstance(v, bool) for v in row)):
+            raise ValueError(f"{where}: expected {len(columns)} numbers ({', '.join(columns)}), got {row!r}")
+        values = tuple(float(v) for v in row)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{where}: expected finite numbers, got {row!r}")
+        if not out and values[0] != 0.0:
+            raise ValueError(f"{where}: expected the profile to start at t = 0 s, got t = {values[0]!r} s")
+        if out and values[0] <= out[-1][0]:
+            raise ValueError(f"{where}: t = {values[0]!r} s is not after the previous row's {out[-1][0]!r} s")
+        if abs(values[-1]) > SPEED_MAX:
+            raise ValueError(f"{where}: {columns[-1]} = {values[-1]!r} m/s beyond {SPEED_MAX:g} m/s")
+        out.append(values)
+    return tuple(out)
+
+
+def _knots_reference(knots: np.ndarray, x0: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position (m) and velocity (m/s) at ``t`` (s) of the piecewise-linear velocity of ``knots``
+    ((n, 2): t s, v m/s) from x0 (m), integrated exactly; the last velocity is held after the last knot."""
+    tk, vk = knots.T
+    accel = np.append(np.diff(vk) / np.diff(tk), 0.0)  # m/s^2 on each segment; 0 after the last knot
+    xk = x0 + np.concatenate(([0.0], np.cumsum(0.5 * (vk[:-1] + vk[1:]) * np.diff(tk))))
+    i = np.maximum(np.searchsorted(tk, t, side="right") - 1, 0)
+    tau = t - tk[i]
+    return xk[i] + vk[i] * tau + 0.5 * accel[i] * tau**2, vk[i] + accel[i] * tau
 
 
 def _check_push(s: Scenario) -> None:

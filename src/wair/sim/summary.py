@@ -242,8 +242,8 @@ def motion_summary(
     margin = scenario.mu * ly - np.abs(lx)
     f_total = np.hypot(fx, fy)
     capacity = 4.0 * params.thruster_max_thrust
-    band = 0.05 * abs(scenario.v_final - scenario.v_initial) or 0.01
-    settle = settling_time(t, ev, scenario.t_step, band) if scenario.t_step < t[-1] + scenario.dt else None
+    band, t_step = 0.05 * abs(scenario.v_final - scenario.v_initial) or 0.01, scenario.step_time
+    settle = None if t_step is None or t_step >= t[-1] + scenario.dt else settling_time(t, ev, t_step, band)
     a = scenario.slope
     weight_share = (fx * math.sin(a) + fy * math.cos(a)) / (params.mass * params.gravity)
     return {

@@ -3,8 +3,9 @@ from TOML (``read_spec``) or the default (``DEFAULT_SPEC``), and the world of ea
 
 A spec has three tables, each optional:
 
-- ``[scenario]``: the nominal climb, fields of ``wair.sim.scenario.Scenario`` (``params`` a table
-  of ``HuskyParams`` overrides: the robot as designed). Default: the paper's climb.
+- ``[scenario]``: the nominal climb, the keys of a scenario file (``wair.sim.scenario_file``:
+  ``params`` a table of ``HuskyParams`` overrides, the robot as designed; a ``reference_csv``
+  relative to the spec's folder). Default: the paper's climb.
 - ``[study]``: ``controller_model`` "nominal" (default: the controller is designed for the
   nominal scenario, the plant is the sampled world) or "sampled" (it knows the sampled robot
   and mu, not the push, the noise or the delay); ``chunk_runs`` (runs per Parquet chunk, 50).
@@ -45,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .scenario import Scenario
+from .scenario_file import CSV_KEY, scenario_from_dict
 from .sensor import Sensor
 
 
@@ -303,31 +305,38 @@ def read_spec(path: str | PathLike | None, plant: str = "hrom") -> dict:
         raise ValueError(f"{path}: expected a readable TOML spec ({e})") from None
 
 
-def study(spec: dict, plant: str = "hrom", controller: str = "vlip", where: str = "spec") -> Study:
+def study(
+    spec: dict,
+    plant: str = "hrom",
+    controller: str = "vlip",
+    where: str = "spec",
+    folder: str | PathLike = ".",
+) -> Study:
     """The ``Study`` of the spec's tables ``spec`` (``read_spec``) on ``plant`` under ``controller``,
     checked: ValueError starting with ``where`` (the file) and naming the key for an unknown
     table or key, a bad value, a factor the plant does not take, or a world (at the ends of
-    every factor's range) the scenario refuses."""
+    every factor's range) the scenario refuses; a ``reference_csv`` of ``[scenario]`` is relative
+    to ``folder`` (the spec file's)."""
     unknown = sorted(set(spec) - {"scenario", "study", "factors"})
     if unknown:
         raise ValueError(f"{where}: unknown table [{unknown[0]}]; expected [scenario], [study], [factors]")
     try:
-        return _study(spec, plant, controller)
+        return _study(spec, plant, controller, folder)
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
 
 
-def _study(spec: dict, plant: str, controller: str) -> Study:
+def _study(spec: dict, plant: str, controller: str, folder: str | PathLike) -> Study:
     tables = {name: spec.get(name, {}) for name in ("scenario", "study", "factors")}
     for name, table in tables.items():
         if not isinstance(table, dict):
             raise ValueError(f"{name}: expected a table, got {table!r}")
-    names = {f.name for f in fields(Scenario)}
+    names = {f.name for f in fields(Scenario)} | {CSV_KEY}
     for key in tables["scenario"]:
         if key not in names:
             raise ValueError(f"scenario.{key}: unknown Scenario field")
     try:
-        scenario = Scenario(**tables["scenario"])
+        scenario = scenario_from_dict(Scenario, tables["scenario"], folder)
     except (TypeError, ValueError) as e:
         raise ValueError(f"scenario.{e}") from None
     options = tables["study"]
