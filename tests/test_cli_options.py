@@ -97,3 +97,95 @@ def test_montecarlo_takes_the_robot_file_and_the_figure_format(tmp_path, capsys)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["spec"]["scenario"]["params"]["mass"] == 7.5, summary["spec"]
     capsys.readouterr()
+
+
+def test_export_c_writes_the_export_atomically_and_refuses_a_bad_emitter(tmp_path, capsys):
+    from wair.kernels.export import export_files
+
+    out = tmp_path / "wair_c"
+    assert cli.main(["export-c", str(out), "--emitter", "casadi"]) == 0
+    files = export_files("casadi")
+    written = sorted(
+        str(p.relative_to(out)) for p in out.rglob("*") if p.is_file() and p.name != ".wair-output"
+    )
+    assert written == sorted(files) and all((out / name).read_bytes() == data for name, data in files.items())
+    (out / "build").mkdir()  # the user's build folder survives a new export
+    (out / "build" / "CMakeCache.txt").write_text("mine")
+    assert cli.main(["export-c", str(out)]) == 0
+    assert (out / "build" / "CMakeCache.txt").read_text() == "mine"
+    assert (out / "include" / "wair" / "wair_sympy.h").is_file()
+    assert not (out / "include" / "wair" / "wair_casadi.h").exists()
+    capsys.readouterr()
+    assert cli.main(["export-c", str(tmp_path / "x"), "--emitter", "numba"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--emitter" in err and not (tmp_path / "x").exists()
+
+
+def _args(*argv: str) -> argparse.Namespace:
+    return cli.build_parser().parse_args(list(argv))
+
+
+def test_the_command_line_wins_over_the_scenario_file_which_wins_over_the_defaults(tmp_path):
+    from wair.cli.options import run_scenario
+    from wair.sim.scenario import Scenario
+
+    climb = tmp_path / "climb.toml"
+    climb.write_text("slope_deg = 30.0\nmu = 0.7\nduration = 2.0\nreference_knots = [[0, 0.2], [1, 0.3]]\n"
+                     "[params]\nmass = 9.0\n")  # fmt: skip
+    robot = tmp_path / "robot.toml"
+    robot.write_text("[model]\nmass = 7.0\n")
+    from_file = run_scenario(_args("simulate", "--scenario", str(climb)))
+    assert from_file == Scenario.from_toml(climb) and from_file.slope_deg == 30.0 and from_file.mu == 0.7
+    given = run_scenario(_args("simulate", "--scenario", str(climb), "--slope", "40", "--horizon", "7"))
+    assert (given.slope_deg, given.mu, given.horizon, given.duration) == (40.0, 0.7, 7, 2.0)
+    assert given.reference_knots == ((0.0, 0.2), (1.0, 0.3))
+    robot_over = run_scenario(_args("simulate", "--scenario", str(climb), "--params", str(robot)))
+    assert robot_over.params["mass"] == 7.0 and robot_over.husky_params().mass == 7.0
+    plain = run_scenario(_args("simulate", "--slope", "40"))  # no file: every option, as before
+    assert plain == Scenario()
+
+
+def test_a_scenario_file_runs_end_to_end_and_its_errors_are_bad_input(tmp_path, capsys):
+    climb = tmp_path / "climb.toml"
+    climb.write_text("slope_deg = 30.0\nduration = 0.3\nreference_knots = [[0, 0.2], [0.2, 0.3]]\n")
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", "--scenario", str(climb), "--no-figures", "--out", str(out)]) == 0
+    inputs = json.loads((out / "summary.json").read_text())["inputs"]
+    assert inputs["slope_deg"] == 30.0 and inputs["reference_knots"] == [[0.0, 0.2], [0.2, 0.3]]
+    capsys.readouterr()
+    climb.write_text("slope_dg = 30.0\n")
+    for argv in (["simulate"], ["sweep", "--slopes", "30"], ["design"], ["montecarlo", "--runs", "1"]):
+        target = tmp_path / argv[0]
+        assert cli.main([*argv, "--scenario", str(climb), "--out", str(target)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--scenario" in err and "slope_dg" in err, err
+        assert not target.exists()
+
+
+def test_sweep_design_and_montecarlo_take_the_scenario_file(tmp_path, capsys):
+    from wair.cli import montecarlo
+
+    climb = tmp_path / "climb.toml"
+    climb.write_text("mu = 0.8\nduration = 0.3\n[params]\nthruster_max_thrust = 25.0\n")
+    out = tmp_path / "sweep"
+    assert (
+        cli.main(["sweep", "--slopes", "10", "--jobs", "1", "--scenario", str(climb), "--out", str(out)]) == 0
+    )
+    (row,) = json.loads((out / "sweep.json").read_text())
+    assert row["inputs"]["mu"] == 0.8 and row["inputs"]["params"]["thruster_max_thrust"] == 25.0
+    out = tmp_path / "design"
+    assert (
+        cli.main(
+            ["design", "--slopes", "40", "--deflection", "20", "--scenario", str(climb), "--out", str(out)]
+        )
+        == 0
+    )
+    (row,) = json.loads((out / "design.json").read_text())["rows"]
+    assert row["mu"] == 0.8 and row["max_thrust_N"] == 25.0
+    spec = tmp_path / "mc.toml"
+    spec.write_text("[scenario]\nmu = 0.6\n")
+    assert cli.main(["montecarlo", "--runs", "1", "--spec", str(spec), "--scenario", str(climb),
+                     "--out", str(tmp_path / "mc")]) == 2  # fmt: skip
+    assert "give the nominal climb once" in capsys.readouterr().err
+    nominal = montecarlo._spec(_args("montecarlo", "--runs", "1", "--scenario", str(climb)))["scenario"]
+    assert nominal["mu"] == 0.8 and nominal["params"]["thruster_max_thrust"] == 25.0

@@ -21,6 +21,7 @@ __all__ = [
     "Scenario",
     "Vlip",
     "discretise_affine",
+    "get_include",
     "leg_index",
     "load",
     "numeric",
@@ -33,6 +34,7 @@ _LAZY = {
     "simulate": ("wair.sim.vlip", "simulate"),
     "Scenario": ("wair.sim.scenario", "Scenario"),
     "load": ("wair.report.load", "load"),
+    "get_include": ("wair.kernels.export", "get_include"),
     "numeric": ("wair.dynamics.numeric", None),
 }
 

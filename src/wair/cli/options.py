@@ -73,7 +73,8 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:
         kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
-        for name, base in (("store", argparse._StoreAction), ("store_true", argparse._StoreTrueAction)):
+        stores = ((None, argparse._StoreAction), ("store", argparse._StoreAction))  # None: no action= given
+        for name, base in (*stores, ("store_true", argparse._StoreTrueAction)):
             self.register("action", name, _given(base))
         self.set_defaults(given=set())
 
