@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -77,9 +78,19 @@ def test_load_rebuilds_an_hrom_mpc_run_with_its_settings(tmp_path: Path) -> None
     write_hrom_run(run, tmp_path, figures=False)
     loaded = wair.load(tmp_path)
     assert loaded.settings == settings and loaded.plant == "hrom" and loaded.vlip_log is None
-    # To rounding: ProxSuite's Python solver rounds differently with its inputs' memory alignment
-    # (seen at 3e-12 N after a reload); the same process's second run is bit-identical.
-    assert _same_log(loaded.rerun().log, run.log, tol=1e-9)
+    # Bit for bit, here and in a fresh process: the HROM MPC solves on the compiled ProxSuite
+    # (CompiledQp), whose last bits do not depend on where NumPy put its inputs.
+    assert _same_log(loaded.rerun().log, run.log)
+    code = (
+        "import os, sys, wair\n"
+        "from wair.report.outputs import write_hrom_run\n"
+        "os.mkdir(sys.argv[2])\n"
+        "write_hrom_run(wair.load(sys.argv[1]).rerun(), sys.argv[2], figures=False)\n"
+    )
+    subprocess.run([sys.executable, "-c", code, str(tmp_path), str(tmp_path / "again")], check=True)
+    again = wair.load(tmp_path / "again").log
+    timed = [c for c in again if c.endswith("_us")]
+    pd.testing.assert_frame_equal(again.drop(columns=timed), loaded.log.drop(columns=timed), check_exact=True)
 
 
 class _SteeperScenario(Scenario):
