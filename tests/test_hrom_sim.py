@@ -457,7 +457,8 @@ def test_write_hrom_run_writes_the_outputs(tmp_path) -> None:
         assert (tmp_path / name).stat().st_size > 1000, name
     with Image.open(tmp_path / "hrom_animation.gif") as gif:
         assert gif.n_frames == 6
-    assert calls[-1] == (60, 60) and figs[-1] == (7, 7)
+    files = len(FIGURES) + len(HROM_FIGURES)  # a step a file written
+    assert calls[-1] == (60, 60) and figs == [(k, files) for k in range(1, files + 1)]
 
 
 def test_hrom_sweep_writes_the_feasibility_map(tmp_path) -> None:

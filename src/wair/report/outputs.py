@@ -106,8 +106,7 @@ def write_hrom_run(
     """An HROM run (``wair.sim.hrom.HromRun``) into ``out_dir`` (existing): log (every column),
     summary, the VLIP run's log and, with ``figures``, the VLIP run's figures (from the HROM's
     COM, titled for the plant and controller) and ``HROM_FIGURES``, in ``format`` at ``dpi`` as
-    ``write_run``'s; the paths written. ``progress(done, 7)`` after the VLIP figures, each HROM
-    figure and the animation."""
+    ``write_run``'s; the paths written. ``progress(done, total)`` after each figure and animation."""
     style, out = FigureFormat(format, dpi), Path(out_dir)
     paths = [write_log(out / "log.csv", run.log), write_summary(out, run)]
     if run.vlip is not None:
@@ -160,19 +159,19 @@ def drawings(run) -> dict[str, Callable]:
 
 
 def _hrom_figures(run, out: Path, progress: Progress, style: FigureFormat) -> list[Path]:
+    """The figures of an HROM or MuJoCo run; ``progress(done, total)`` after each file written."""
     s, log = run.scenario, run.log
     plant, controller, _ = _names(run)
     hrom = {name: draw for name, draw in _hrom_drawings(run).items() if name in HROM_FIGURES}
-    jobs: list[Callable[[], list[Path]]] = [
-        lambda: vlip_figures.write_figures(log, s, out, plant=plant, controller=controller, style=style)
-    ]
-    jobs += [lambda name=name, draw=draw: [style.save(draw(), out / name)] for name, draw in hrom.items()]
-    jobs.append(lambda: [hrom_figures.animate(log, s.husky_params(), s.slope, out / "hrom_animation.gif")])
-    paths: list[Path] = []
+    jobs = [lambda name=name, draw=draw: style.save(draw(), out / name) for name, draw in hrom.items()]
+    jobs.append(lambda: hrom_figures.animate(log, s.husky_params(), s.slope, out / "hrom_animation.gif"))
+    total = len(vlip_figures.FIGURES) + len(jobs)
+    report = (lambda done, _: progress(done, total)) if progress is not None else None
+    paths = vlip_figures.write_figures(log, s, out, report, plant=plant, controller=controller, style=style)
     for i, job in enumerate(jobs):
-        paths += job()
+        paths.append(job())
         if progress is not None:
-            progress(i + 1, len(jobs))
+            progress(len(vlip_figures.FIGURES) + i + 1, total)
     return paths
 
 
