@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 from os import PathLike
 from typing import Self, TypeVar
@@ -47,11 +47,18 @@ import numpy as np
 from ..control import mpc as _mpc
 from ..dynamics.vlip import DISCRETISATIONS, Vlip
 from ..params import FORCE_MAX, MU_MAX, HuskyParams
+from .reference import (
+    KNOT_COLUMNS,
+    SPEED_MAX,
+    TABLE_COLUMNS,
+    Number,
+    check_profile,
+    knots_reference,
+    table_reference,
+)
 
-#: Largest |speed| (m/s) of the reference and of the initial state: an 8 kg climbing robot does
-#: not run at 10 m/s. A speed error beyond twice that (no admissible start or reference step
-#: has one) is a diverged state.
-SPEED_MAX = 10.0
+#: A speed error beyond twice the largest speed (no admissible start or reference step has one)
+#: is a diverged state, m/s.
 SPEED_ERROR_MAX = 2.0 * SPEED_MAX
 #: Largest |x0| (m): positions stay where a float resolves a millimetre stride by far.
 POSITION_MAX = 1e4
@@ -66,12 +73,8 @@ WEIGHT_MIN, WEIGHT_MAX = 1e-9, 1e12
 RESOLUTION_MAX = 0.5
 #: Largest number of MPC steps of a run, and of plant steps per MPC step.
 MAX_STEPS, MAX_SUBSTEPS = 10_000_000, 10_000
-#: Columns of the reference profiles: velocity knots, and rows of a table (and of its CSV).
-KNOT_COLUMNS, TABLE_COLUMNS = ("t", "v"), ("t", "x", "xdot")
 #: Largest |x0 - x| (m) of a reference table's first row: it starts where the robot does.
 TABLE_START_TOLERANCE = 1e-9
-
-Number = int | float | np.integer | np.floating
 
 
 @dataclass(frozen=True)
@@ -188,11 +191,9 @@ class Scenario:
         step, or the profile of ``reference_knots`` or ``reference_table`` (module docstring)."""
         t = np.asarray(t, dtype=float)
         if self.reference_knots:
-            return _knots_reference(np.array(self.reference_knots), self.x0, t)
+            return knots_reference(np.array(self.reference_knots), self.x0, t)
         if self.reference_table:
-            tk, xk, vk = np.array(self.reference_table).T
-            after = np.where(t > tk[-1], vk[-1] * (t - tk[-1]), 0.0)
-            return np.interp(t, tk, xk) + after, np.interp(t, tk, vk)
+            return table_reference(np.array(self.reference_table), t)
         before = t < self.t_step
         x = np.where(
             before,
@@ -329,51 +330,12 @@ def _check_profiles(s: Scenario) -> None:
         )
     if knots:
         with np.errstate(over="ignore", invalid="ignore"):  # refused just below
-            at_knots = _knots_reference(np.array(knots), s.x0, np.array([row[0] for row in knots]))
+            at_knots = knots_reference(np.array(knots), s.x0, np.array([row[0] for row in knots]))
         if not np.all(np.isfinite(at_knots)):
             raise ValueError(
                 "reference_knots: times too close (an infinite acceleration) or too far apart (an "
                 "infinite position) for a finite reference"
             )
-
-
-def check_profile(
-    name: str, rows: Sequence, columns: tuple[str, ...], labels: Sequence[str] | None = None
-) -> tuple[tuple[float, ...], ...]:
-    """``rows`` of a reference profile as tuples of floats, checked: each row ``len(columns)``
-    finite numbers (``columns`` names them: ``KNOT_COLUMNS`` or ``TABLE_COLUMNS``), the first time
-    0 s, times strictly increasing, speeds (the last column) within ``SPEED_MAX``. ValueError
-    naming ``name`` and the row (``labels[i]``, default "row i+1")."""
-    if isinstance(rows, str) or not isinstance(rows, Sequence | np.ndarray):
-        raise ValueError(f"{name}: expected a list of ({', '.join(columns)}) rows, got {rows!r}")
-    out: list[tuple[float, ...]] = []
-    for i, row in enumerate(rows):
-        where = f"{name}: {labels[i] if labels else f'row {i + 1}'}"
-        ok = isinstance(row, Sequence | np.ndarray) and not isinstance(row, str) and len(row) == len(columns)
-        if not (ok and all(isinstance(v, Number) and not isinstance(v, bool) for v in row)):
-            raise ValueError(f"{where}: expected {len(columns)} numbers ({', '.join(columns)}), got {row!r}")
-        values = tuple(float(v) for v in row)
-        if not all(math.isfinite(v) for v in values):
-            raise ValueError(f"{where}: expected finite numbers, got {row!r}")
-        if not out and values[0] != 0.0:
-            raise ValueError(f"{where}: expected the profile to start at t = 0 s, got t = {values[0]!r} s")
-        if out and values[0] <= out[-1][0]:
-            raise ValueError(f"{where}: t = {values[0]!r} s is not after the previous row's {out[-1][0]!r} s")
-        if abs(values[-1]) > SPEED_MAX:
-            raise ValueError(f"{where}: {columns[-1]} = {values[-1]!r} m/s beyond {SPEED_MAX:g} m/s")
-        out.append(values)
-    return tuple(out)
-
-
-def _knots_reference(knots: np.ndarray, x0: float, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Position (m) and velocity (m/s) at ``t`` (s) of the piecewise-linear velocity of ``knots``
-    ((n, 2): t s, v m/s) from x0 (m), integrated exactly; the last velocity is held after the last knot."""
-    tk, vk = knots.T
-    accel = np.append(np.diff(vk) / np.diff(tk), 0.0)  # m/s^2 on each segment; 0 after the last knot
-    xk = x0 + np.concatenate(([0.0], np.cumsum(0.5 * (vk[:-1] + vk[1:]) * np.diff(tk))))
-    i = np.maximum(np.searchsorted(tk, t, side="right") - 1, 0)
-    tau = t - tk[i]
-    return xk[i] + vk[i] * tau + 0.5 * accel[i] * tau**2, vk[i] + accel[i] * tau
 
 
 def _check_push(s: Scenario) -> None:

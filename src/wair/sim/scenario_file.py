@@ -42,9 +42,10 @@ from typing import TypeVar
 
 import numpy as np
 
-from .scenario import TABLE_COLUMNS, Scenario, check_profile
+from .reference import TABLE_COLUMNS, check_profile
 
-S = TypeVar("S", bound=Scenario)
+#: ``wair.sim.scenario.Scenario`` or a subclass (passed in: this module does not import it).
+S = TypeVar("S")
 #: The key of a file that names a CSV table instead of giving ``reference_table`` inline.
 CSV_KEY = "reference_csv"
 _PROFILES = ("reference_knots", "reference_table", CSV_KEY)
@@ -127,12 +128,12 @@ def read_reference_csv(path: str | PathLike) -> tuple[tuple[float, float, float]
     return check_profile(str(path), rows, TABLE_COLUMNS, labels)
 
 
-def write_scenario(scenario: Scenario, path: str | PathLike) -> None:
+def write_scenario(scenario: S, path: str | PathLike) -> None:
     """Write ``scenario`` to the TOML file ``path`` (``toml_text``)."""
     Path(path).write_text(toml_text(scenario), encoding="utf-8")
 
 
-def toml_text(scenario: Scenario) -> str:
+def toml_text(scenario: S) -> str:
     """The TOML of ``scenario``: every field but an unset ``xdot0``, dict fields (``params``) as
     tables after the keys; ``scenario_from_dict(type(scenario), tomllib.loads(text))`` gives it back."""
     name = type(scenario).__name__
