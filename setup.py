@@ -1,6 +1,8 @@
 """Builds the extensions: ``wair.kernels._ext`` from the committed C in ``generated/``, and the
-compiled MPC step ``wair.control._mpc`` from ``src/wair/control/compiled/`` (its C API,
-``wair_mpc.h``, and sources ship in the package for C programs to build with).
+compiled MPC steps ``wair.control._mpc`` from ``src/wair/control/compiled/`` (their C APIs,
+``wair_mpc.h`` and ``wair_hrom_mpc.h``, and sources ship in the package for C programs to build
+with); the HROM MPC's step links the generated linearisation and the exact discretisation
+(``src/wair/kernels/zoh.c``) too, compiled with the C flags of ``wair.kernels._ext``.
 
 Only a C/C++ compiler, NumPy's headers and the headers of the wheels ``proxsuite`` (the QP solver)
 and ``cmeel-eigen`` (Eigen) are needed, all build requirements in pyproject.toml: SymPy and
@@ -24,6 +26,16 @@ GENERATED = [
 ]
 COMPILED = "src/wair/control/compiled"
 MPC_CORE = f"{COMPILED}/wair_mpc.cpp"  # the one translation unit that includes ProxSuite
+MPC = "wair.control._mpc"
+# What the HROM MPC's step calls: the generated foothold_linearise of both emitters, the exact ZOH.
+HROM_C = [
+    "src/wair/kernels/zoh.c",
+    "generated/sympy/wair_sympy.c",
+    "generated/casadi/wair_casadi.c",
+    "generated/casadi/wair_casadi_impl.c",
+]
+C_FLAGS = ["-O3", "-fno-math-errno", "-std=c99"]
+CXX_FLAGS = ["-O3", "-std=c++17", "-g0"]  # -g0: no debug information (Python's flags have -g; 20% slower)
 
 
 def _cmeel_include(folder: str, header: str) -> str:
@@ -39,12 +51,21 @@ def _cmeel_include(folder: str, header: str) -> str:
 
 
 class BuildExt(build_ext):
-    """build_ext that builds the extensions in parallel (ProxSuite's translation unit takes most of it)."""
+    """build_ext that builds the extensions in parallel (ProxSuite's translation unit takes most of it)
+    and compiles the C sources of the MPC steps with ``C_FLAGS`` (the same bits as ``_ext``'s)."""
 
     def finalize_options(self) -> None:
         super().finalize_options()
         if self.parallel is None:
             self.parallel = os.cpu_count() or 1
+
+    def build_extension(self, ext: Extension) -> None:
+        if ext.name == MPC:  # its C sources: C_FLAGS, objects of their own (``_ext`` builds them at once)
+            out, include = os.path.join(self.build_temp, "hrom_c"), ["generated", "src/wair/kernels"]
+            ext.extra_objects = self.compiler.compile(
+                HROM_C, out, include_dirs=include, extra_postargs=C_FLAGS
+            )
+        super().build_extension(ext)
 
 
 setup(
@@ -54,20 +75,24 @@ setup(
             "wair.kernels._ext",
             sources=["src/wair/kernels/_ext.c", "src/wair/kernels/zoh.c", *GENERATED],
             include_dirs=["generated", "src/wair/kernels", numpy.get_include()],
-            extra_compile_args=["-O3", "-fno-math-errno", "-std=c99"],
+            extra_compile_args=C_FLAGS,
         ),
         Extension(
-            "wair.control._mpc",
-            sources=[MPC_CORE, f"{COMPILED}/_mpc.cpp"],
-            depends=[f"{COMPILED}/wair_mpc.h"],
+            MPC,
+            sources=[
+                MPC_CORE,
+                *(f"{COMPILED}/{f}" for f in ("_mpc.cpp", "wair_hrom_mpc.cpp", "_hrom_step.cpp")),
+            ],
+            depends=[f"{COMPILED}/wair_mpc.h", f"{COMPILED}/wair_hrom_mpc.h", *HROM_C],
             include_dirs=[
                 COMPILED,
+                "generated",
+                "src/wair/kernels",
                 numpy.get_include(),
                 _cmeel_include("", "proxsuite/proxqp/dense/dense.hpp"),
                 _cmeel_include("eigen3", "Eigen/Core"),
             ],
-            # -g0: no debug information (Python's flags have -g; it makes ProxSuite's build 20% slower).
-            extra_compile_args=["-O3", "-std=c++17", "-g0"],
+            extra_compile_args=CXX_FLAGS,
             language="c++",
         ),
     ],

@@ -3,14 +3,18 @@
 1. One step of each MPC, measured like ``Mpc.solve`` (the whole call: linearisation, exact ZOH,
    condensing, the QP, its certificate, the checks), over the 1000 steps of the paper's 10 s climb
    on the HROM plant: median and p99; the VLIP MPC's steps of the same climb beside it (the
-   ``--controller vlip`` run). Targets: the HROM MPC's step median <= 150 us, p99 <= 400 us.
-2. Dense (condensed) against sparse: the HROM MPC's step in both forms on the same climb.
+   ``--controller vlip`` run). Targets: the HROM MPC's step median <= 150 us, p99 <= 400 us
+   (issue 8); the compiled step's median <= 50 us (issue 12).
+2. Dense (condensed) against sparse: the HROM MPC's step in both forms on the same climb; the
+   compiled step (``engine="compiled"``, ``compiled/wair_hrom_mpc.h``) against the Python one on the
+   same recorded inputs, the two called in turn on each step (median, p99, their ratio).
 3. The QP alone, on the 1000 recorded QPs of the climb, solved in sequence (warm where the solver
    can): ProxSuite (its settings as ``wair.control.qp`` sets them, warm-started, without the
-   certificate and the retries; its own C++ setup + solve time too), DAQP (dual active set,
+   certificate and the retries; its own C++ setup + solve time too), ``CompiledQp`` (the compiled
+   step's QP: the same update, warm -> cold policy and certificate), DAQP (dual active set,
    cold), Clarabel (interior point, cold); medians and p99 and the ratio to ProxSuite.
 4. The closed loop: the 10 s climb with each controller, wall time and the factor to real time
-   (target >= 20x), split into MPC, controller, plant and the rest.
+   (targets >= 20x, issue 8, and >= 150x, issue 12), split into MPC, controller, plant and the rest.
 
 Run with the wair environment (``make bench``). Writes ``benchmarks/results/hrom_mpc.md``. The
 machine is shared and noisy: medians of ``PASSES`` runs, ratios taken within one run.
@@ -18,6 +22,7 @@ machine is shared and noisy: medians of ``PASSES`` runs, ratios taken within one
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import clarabel
@@ -27,14 +32,16 @@ from _report import machine, write_result
 from scipy import sparse
 
 from wair.control.hrom import HromSettings
+from wair.control.hrom_mpc import HromMpc
 from wair.control.hrom_mpc_config import HromMpcSettings
-from wair.control.qp import solve_exact
+from wair.control.qp import CompiledQp, QpSettings, solve_exact
 from wair.sim.hrom import closed_loop
 from wair.sim.hrom_mpc import MpcLoop
 from wair.sim.scenario import Scenario
 
 PASSES = 3
 STEP_MEDIAN_US, STEP_P99_US, REAL_TIME = 150.0, 400.0, 20.0
+COMPILED_MEDIAN_US, COMPILED_REAL_TIME = 50.0, 150.0  # issue 12
 
 
 def _runs(settings: HromSettings, scenario: Scenario):
@@ -48,15 +55,39 @@ def _stats(us: np.ndarray) -> str:
     return f"{np.median(us):8.1f} | {np.percentile(us, 99):8.1f} | {np.max(us):9.1f}"
 
 
-def _recorded_qps(scenario: Scenario) -> list:
-    """The HROM MPC's QP of every step of the climb (dense form)."""
+def _recorded(scenario: Scenario) -> tuple[list, list, MpcLoop]:
+    """The HROM MPC's QP (dense form) and step arguments (x, refs, stances, feet) of every step of
+    the climb, and its loop."""
     loop = MpcLoop(scenario, HromSettings(controller="hrom-mpc"))
-    out = []
+    qps, steps, solve = [], [], loop.hmpc.solve
+
+    def recording(x, refs, stances, feet):
+        steps.append((np.array(x), np.array(refs), list(stances), np.array(feet)))
+        return solve(x, refs, stances, feet)
+
+    loop.hmpc.solve = recording
     for k in range(scenario.steps):
         if loop.step(k) is not None:
             break
-        out.append(loop.hmpc.qp())
-    return out
+        qps.append(loop.hmpc.qp())
+    return qps, steps, loop
+
+
+def _engines(loop: MpcLoop, steps: list) -> dict[str, np.ndarray]:
+    """Step times (us, ``solve_time_us``) of each engine on the recorded steps, called in turn."""
+    m, out = loop.hmpc, {"python": [], "compiled": []}
+    mpcs = {
+        engine: HromMpc(m.model, loop.scenario.slope, m.mu, m.horizon, m.dt, m.pitch_range, m.pitch_target,
+                        dataclasses.replace(m.settings, engine=engine))
+        for engine in out
+    }  # fmt: skip
+    for _ in range(PASSES):
+        for mpc in mpcs.values():
+            mpc.reset()
+        for args in steps:
+            for engine, mpc in mpcs.items():
+                out[engine].append(mpc.solve(*args).solve_time_us)
+    return {engine: np.array(us) for engine, us in out.items()}
 
 
 def _proxsuite(qps: list) -> tuple[np.ndarray, np.ndarray]:
@@ -77,6 +108,21 @@ def _proxsuite(qps: list) -> tuple[np.ndarray, np.ndarray]:
         wall.append((time.perf_counter_ns() - t) * 1e-3)
         own.append(qp.results.info.solve_time + qp.results.info.setup_time)
     return np.array(wall), np.array(own)
+
+
+def _compiled_qp(qps: list, settings: QpSettings) -> np.ndarray:
+    """Wall us of CompiledQp's update + solve (the compiled step's QP and policy) over the sequence."""
+    d0 = qps[0]
+    qp = CompiledQp(len(d0.g), 0, len(d0.C), settings, box=True)
+    qp.init(d0.H, d0.g, None, None, d0.C, d0.l, d0.u, d0.lb, d0.ub)
+    qp.solve()
+    out = []
+    for d in qps[1:]:
+        t = time.perf_counter_ns()
+        qp.update(H=d.H, g=d.g, C=d.C, l=d.l, u=d.u)
+        qp.solve()
+        out.append((time.perf_counter_ns() - t) * 1e-3)
+    return np.array(out)
 
 
 def _daqp(qps: list) -> np.ndarray:
@@ -115,9 +161,11 @@ def _clarabel(qps: list) -> np.ndarray:
 
 def main() -> None:
     scenario = Scenario()
+    compiled = HromMpcSettings(engine="compiled")
     runs = {
         "vlip": _runs(HromSettings(), scenario),
         "hrom-mpc": _runs(HromSettings(controller="hrom-mpc"), scenario),
+        "hrom-mpc, compiled": _runs(HromSettings(controller="hrom-mpc", mpc=compiled), scenario),
         "hrom-mpc, sparse": _runs(
             HromSettings(controller="hrom-mpc", mpc=HromMpcSettings(qp_form="sparse")), scenario
         ),
@@ -132,14 +180,32 @@ def main() -> None:
         "| controller | median us | p99 us | max us | target |",
         "|---|---|---|---|---|",
     ]
+    targets = {
+        "hrom-mpc": f"median <= {STEP_MEDIAN_US:g}, p99 <= {STEP_P99_US:g}",
+        "hrom-mpc, compiled": f"median <= {COMPILED_MEDIAN_US:g}",
+    }
     for name, run in runs.items():
-        target = f"median <= {STEP_MEDIAN_US:g}, p99 <= {STEP_P99_US:g}" if name == "hrom-mpc" else ""
-        lines.append(f"| {name} | {_stats(run.log['solve_us'])} | {target} |")
+        lines.append(f"| {name} | {_stats(run.log['solve_us'])} | {targets.get(name, '')} |")
     vlip_mid, mpc_mid = np.median(runs["vlip"].log["solve_us"]), np.median(runs["hrom-mpc"].log["solve_us"])
     lines += ["", f"HROM MPC / VLIP MPC step, median: {mpc_mid / vlip_mid:.1f}x", ""]
-    qps = _recorded_qps(scenario)
+    qps, steps, loop = _recorded(scenario)
+    engines = _engines(loop, steps)
+    ratio = np.median(engines["python"]) / np.median(engines["compiled"])
+    lines += [
+        f"Both engines on the same {len(steps)} recorded steps, called in turn ({PASSES} passes):",
+        "",
+        "| engine | median us | p99 us | max us |",
+        "|---|---|---|---|",
+        *(f"| {name} | {_stats(us)} |" for name, us in engines.items()),
+        "",
+        f"Python / compiled step, median: {ratio:.2f}x",
+        "",
+    ]
     wall, own = _proxsuite(qps)
     peers = {"ProxSuite (update + warm solve)": wall, "ProxSuite's own setup + solve time": own}
+    peers["CompiledQp (the compiled step's QP: update, policy, certificate)"] = _compiled_qp(
+        qps, loop.hmpc.prediction.qp_settings
+    )
     peers |= {"DAQP (cold)": _daqp(qps), "Clarabel (cold)": _clarabel(qps)}
     d0 = qps[0]
     lines += [
@@ -151,6 +217,13 @@ def main() -> None:
     ]
     for name, us in peers.items():
         lines.append(f"| {name} | {_stats(us)} | {np.median(us) / np.median(wall):.2f} |")
+    rest = np.median(engines["compiled"]) - np.median(
+        peers[next(k for k in peers if k.startswith("Compiled"))]
+    )
+    lines += [
+        "",
+        f"The compiled step's median less its QP's: {rest:.1f} us (linearise, ZOH, condense, checks)",
+    ]
     lines += [
         "",
         "## 4. The closed loop: 10 s of the climb",
@@ -165,7 +238,7 @@ def main() -> None:
             f"| {name} | {run.wall_time_s:.3f} | {scenario.duration / run.wall_time_s:.1f} | "
             f"{t['mpc']:.3f} | {t['controller']:.3f} | {t['plant']:.3f} | {t['other']:.3f} | {ok} |"
         )
-    lines += ["", f"Target: >= {REAL_TIME:g}x real time."]
+    lines += ["", f"Targets: >= {REAL_TIME:g}x real time (issue 8), >= {COMPILED_REAL_TIME:g}x (issue 12)."]
     write_result("hrom_mpc.md", "\n".join(lines))
 
 

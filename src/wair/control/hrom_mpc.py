@@ -40,7 +40,12 @@ the reference along the slope at the VLIP's height, the attitude error to the po
 weighted by the discrete Riccati cost-to-go (``terminal``).
 
 Solver: ProxSuite through ``CompiledQp`` (compiled; warm-started, certified, exact DAQP rescue),
-built once.
+built once. Engines (``HromMpcSettings.engine``): "python", the reference, the step below in Python
+and NumPy; "compiled" (dense only), the whole step in C++ (``compiled/wair_hrom_mpc.h``: the
+generated linearisation, the ZOH of ``zoh.c``, the condensing, the checks and the fallbacks, the same
+QP code), asking Python only for what it cannot do itself: a stance pair's terminal weight, once
+(SciPy's Riccati solve), and the DAQP rescue. The two agree to rounding (u within 1e-9 N, the same
+statuses and fallbacks: tests/test_hrom_mpc_compiled.py).
 "dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
 per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step
 without an admissible solution falls back to the last plan's next input ("plan"), else holds the
@@ -62,13 +67,16 @@ import numpy as np
 from ..dynamics.domain import COS_PITCH_MIN
 from ..geometry import slope_rotation
 from ..kernels import zoh_series
+from . import _mpc
 from .fans import FanCone
 from .hrom_mpc_config import HromMpcSettings
 from .hrom_mpc_qp import N_STEP, InputLimits, PredictionQp, blocks
-from .qp import SOLVED, QpData
+from .qp import SOLVED, QpData, solve_exact
 
 #: Predictions beyond this (any unit) are refused as "overflow": the QP's products would overflow.
 _HUGE = 1e100
+#: How far (N) a solution may violate an input constraint and be applied (QP tolerance 1e-8).
+CHECK_TOL = 1e-6
 
 
 @dataclass
@@ -141,12 +149,16 @@ class HromMpc:
         self._select: dict = {}
         free = p.thruster_deflection >= math.pi
         self._cone = None if free else FanCone(p.thruster_deflection, p.thruster_max_thrust)
+        self.engine = s.engine
+        self._compiled = _Compiled(self) if s.engine == "compiled" else None
         self.reset()
 
     def reset(self) -> None:
         """Forget the warm start, the terminal cost, the last plan and the last input."""
         with self._lock:
             self.prediction.reset()
+            if self._compiled is not None:
+                self._compiled.core.reset()
             self._plan, self._plan_age = None, 0
             self._last = np.zeros(N_STEP)
             self._last[2] = self._last[5] = self.settings.foot_force_min
@@ -184,6 +196,10 @@ class HromMpc:
         with stance pair ``stances[k]`` on ``feet[k]`` (horizon, 12, m, world) at step k."""
         with self._lock:
             t0 = time.perf_counter_ns()
+            if self._compiled is not None:
+                u, plan, predicted, status, fallback, iterations = self._compiled.step(x, refs, stances, feet)
+                t = (time.perf_counter_ns() - t0) * 1e-3
+                return HromMpcResult(u, plan, predicted, status, fallback, iterations, t)
             status, fallback, iterations, plan, predicted = self._step(
                 np.asarray(x, dtype=float), np.asarray(refs, dtype=float), stances, feet
             )
@@ -230,7 +246,7 @@ class HromMpc:
         qp = pred.qp
         w, iterations = qp.x[: pred.n_variables].copy(), qp.iterations
         fallback = "active_set" if qp.exact else ""
-        if status == SOLVED and not pred.limits.admissible(w, 1e-6):
+        if status == SOLVED and not pred.limits.admissible(w, CHECK_TOL):
             status = "constraint_violation"
         if status != SOLVED:
             return status, "", iterations, None, None
@@ -240,8 +256,69 @@ class HromMpc:
     def qp(self) -> QpData:
         """Copies of the QP data of the last step (for independent solves and benchmarks)."""
         with self._lock:
-            d = self.prediction.data
+            d = self.prediction.data if self._compiled is None else self._compiled.qp()
             if d is None:
                 raise RuntimeError("HromMpc.qp: no QP yet; call solve first")
             names = ("H", "g", "A", "b", "C", "l", "u", "lb", "ub")
             return QpData(*(np.array(getattr(d, f)) for f in names), d.n_inputs)
+
+
+class _Compiled:
+    """The step in C++ (``engine="compiled"``: ``wair.control._mpc.HromStep`` over
+    ``compiled/wair_hrom_mpc.h``), built from ``mpc``'s data; here, only what the step asks for: the
+    arguments converted when they are not float64 arrays and a list of pairs, a stance pair's
+    terminal weight (``PredictionQp.terminal_weight`` of the model the step gives) and the exact
+    rescue (DAQP, ``wair.control.qp.solve_exact``)."""
+
+    def __init__(self, mpc: HromMpc) -> None:
+        s, p, pred = mpc.settings, mpc.model.params, mpc.prediction
+        lim = pred.limits
+        self._prediction, self._eps, self._n = pred, s.eps_abs, mpc.horizon
+        self.core = _mpc.HromStep(
+            mpc.model.emitter, mpc._par, mpc.horizon, mpc.dt, mpc.blocks, mpc.r_ws, pred.q_stage,
+            pred.r_step, pred.w_step, lim.step_rows, lim.step_lo, lim.step_hi, *mpc.pitch_range,
+            s.roll_bound, COS_PITCH_MIN, s.foot_force_min, p.thruster_deflection, p.thruster_max_thrust,
+            CHECK_TOL, ("lqr", "stage").index(s.terminal), s.rescue, *pred.qp_settings.compiled(),
+        )  # fmt: skip
+
+    def step(self, x, refs, stances, feet) -> tuple:
+        """(u, plan, predicted, status, fallback, iterations) of one step (``HromMpc.solve``)."""
+        out = self.core.step(x, refs, stances, feet)
+        if type(out) is tuple:
+            return out
+        if out is None:  # not in the form the core reads: checked and converted here
+            x, refs, feet, stances = self._converted(x, refs, feet, stances)
+            out = self.core.step(x, refs, stances, feet)
+        if out == _mpc.NEED_TERMINAL:
+            a, b, f, g = self.core.terminal_request()
+            self.core.set_terminal(a, b, self._prediction.terminal_weight((a, b), (f, g, None)))
+            out = self.core.step(x, refs, stances, feet)
+        if out == _mpc.NEED_RESCUE:
+            h, g, c, lo, hi, lb, ub = self.core.qp()
+            data = {"H": h, "g": g, "A": None, "b": None, "C": c, "l": lo, "u": hi, "l_box": lb, "u_box": ub}
+            w, status, iterations = solve_exact(data, self._eps)
+            out = self.core.resume(status, w, iterations)
+        if type(out) is not tuple:
+            raise RuntimeError(f"HromMpc.solve: the compiled step asked again ({out}) after its answer")
+        return out
+
+    def _converted(self, x, refs, feet, stances) -> tuple:
+        """The arguments as the core reads them, or a ValueError naming the one that is not."""
+        n, out = self._n, []
+        for name, value, shape in (("x", x, (12,)), ("refs", refs, (n, 12)), ("feet", feet, (n, 12))):
+            a = np.ascontiguousarray(value, dtype=float)
+            if a.shape != shape:
+                raise ValueError(f"{name}: expected shape {shape}, got {a.shape}")
+            out.append(a)
+        pairs = [tuple(int(leg) for leg in pair) for pair in stances]
+        if len(pairs) != n or not all(len(pair) == 2 and set(pair) <= {0, 1, 2, 3} for pair in pairs):
+            raise ValueError(f"stances: expected {n} pairs of legs 0..3, got {stances!r}")
+        return *out, pairs
+
+    def qp(self) -> QpData | None:
+        """The last QP's data, or None before the first."""
+        parts = self.core.qp()
+        if parts is None:
+            return None
+        h, g, c, lo, hi, lb, ub = parts
+        return QpData(h, g, np.zeros((0, len(g))), np.zeros(0), c, lo, hi, lb, ub, len(g))

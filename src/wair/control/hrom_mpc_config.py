@@ -31,6 +31,9 @@ Why these defaults (measured on the paper's climb, 40 deg, mu 0.5, README "The H
 - ``terminal`` "lqr": the last state's cost is the discrete Riccati cost-to-go of the model of
   the first step (the horizon of 5 steps is 50 ms, short of the body's dynamics); "stage": the
   stage weights.
+- ``engine`` None: "python" (the reference: the step in Python over the compiled QP); "compiled"
+  (the dense form only): the whole step in C++ (``compiled/wair_hrom_mpc.h``), equal to the
+  reference to rounding (tests/test_hrom_mpc_compiled.py).
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ from ..params import FORCE_MAX, real_number
 
 QP_FORMS = ("dense", "sparse")
 TERMINALS = ("lqr", "stage")
+ENGINES = ("compiled", "python")
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,7 @@ class HromMpcSettings:
     eps_abs: float = 1e-8  # QP tolerance, N and N m
     max_iter: int = 200
     rescue: bool = True  # the exact active-set solve (DAQP) after two failed ProxSuite solves
+    engine: str | None = None  # "compiled" or "python"; None: the default (module docstring)
 
     def __post_init__(self) -> None:
         for name in ("q_position", "q_attitude", "q_velocity", "q_rate"):
@@ -100,6 +105,12 @@ class HromMpcSettings:
             raise ValueError(f"terminal: expected one of {TERMINALS}, got {self.terminal!r}")
         if self.qp_form not in QP_FORMS:
             raise ValueError(f"qp_form: expected one of {QP_FORMS}, got {self.qp_form!r}")
+        engine = "python" if self.engine is None else self.engine
+        if engine not in ENGINES:
+            raise ValueError(f"engine: expected one of {ENGINES} or None, got {self.engine!r}")
+        if engine == "compiled" and self.qp_form != "dense":
+            raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
+        object.__setattr__(self, "engine", engine)
         real_number("eps_abs", self.eps_abs, lambda v: 0 < v <= 1e-3, "a tolerance in (0, 1e-3]")
         if not (
             isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1

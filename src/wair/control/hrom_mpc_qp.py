@@ -82,6 +82,7 @@ class InputLimits:
             c[2 * k_f + k_t * i : 2 * k_f + k_t * (i + 1), 6 + 3 * i : 9 + 3 * i] = fan_c
         lo = np.concatenate([np.tile([-mu * f_max, -mu * f_max, f_min], 2), np.tile(fan_lo, 4)])
         hi = np.concatenate([np.tile([mu * f_max, mu * f_max, f_max], 2), np.tile(fan_hi, 4)])
+        self.step_rows, self.step_lo, self.step_hi = c, lo, hi  # one step's (the compiled step's data)
         self.rows = np.kron(np.eye(n_blocks), c)
         self.lo, self.hi = np.tile(lo, n_blocks), np.tile(hi, n_blocks)
         self.n_rows = len(self.rows)
@@ -115,6 +116,7 @@ class PredictionQp:
         self.r_step = np.concatenate([np.full(6, settings.r_force), np.full(12, settings.r_thrust)])
         w_step = np.zeros(N_STEP)
         w_step[8::3] = settings.w_thrust if axial else 0.0
+        self.w_step = w_step
         lengths = np.repeat(block_lengths, N_STEP)
         self._r = np.diag(np.tile(self.r_step, nb) * lengths)
         self._w = np.tile(w_step, nb) * lengths
@@ -132,7 +134,7 @@ class PredictionQp:
         for k, b in enumerate(self._block_of):
             mask[12 * k : 12 * k + 12, : N_STEP * (b + 1)] = True
         self._pattern = np.nonzero(mask)
-        self._qp_settings = QpSettings(
+        self.qp_settings = QpSettings(
             eps_abs=settings.eps_abs, max_iter=settings.max_iter, rescue=settings.rescue
         )
         self.reset()
@@ -209,7 +211,7 @@ class PredictionQp:
         lo[lim.n_rows :], hi[lim.n_rows :] = s_lo, s_hi
         self.data = QpData(h, g, self._a0, self._b0, c, lo, hi, lim.lo, lim.hi, len(g))
         if self.qp is None:
-            self.qp = CompiledQp(len(g), 0, len(c), self._qp_settings, box=True)
+            self.qp = CompiledQp(len(g), 0, len(c), self.qp_settings, box=True)
             self.qp.init(h, g, None, None, c, lo, hi, lim.lo, lim.hi)
         else:
             # The first QP's preconditioner serves every later one: re-equilibrating costs ~40 % of
@@ -242,7 +244,7 @@ class PredictionQp:
         free = np.full(nv + nx, np.inf)
         self.data = QpData(h.toarray(), g, a.toarray(), z, c.toarray(), lo, hi, -free, free, nv)
         if self.qp is None:
-            self.qp = ProxQp(nv + nx, nx, c.shape[0], self._qp_settings, sparse=True)
+            self.qp = ProxQp(nv + nx, nx, c.shape[0], self.qp_settings, sparse=True)
             self.qp.init(h, g, a, z, c, lo, hi)
         else:
             self.qp.update(H=h, g=g, A=a, b=z, C=c, l=lo, u=hi)

@@ -15,10 +15,11 @@
  * (horizon, 2), x_cop a float): the caller checks and converts it, and steps again.
  *
  * DenseQp (below) is one wair_qp: the generic dense QP with the same solver policy
- * (wair.control.qp.CompiledQp).
+ * (wair.control.qp.CompiledQp). HromStep (_hrom_step.cpp) is the HROM MPC's step (wair_hrom_mpc.h).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#define PY_ARRAY_UNIQUE_SYMBOL wair_control_mpc_ARRAY_API  // shared with _hrom_step.cpp
 #define NPY_NO_DEPRECATED_API NPY_1_20_API_VERSION
 #include <numpy/arrayobject.h>
 
@@ -26,6 +27,8 @@
 #include <vector>
 
 #include "wair_mpc.h"
+
+int wair_add_hrom_step(PyObject *module);  // _hrom_step.cpp: the HROM MPC's HromStep
 
 namespace {
 
@@ -447,7 +450,7 @@ PyMethodDef module_methods[] = {
     {nullptr, nullptr, 0, nullptr}};
 
 PyModuleDef module_def = {PyModuleDef_HEAD_INIT, "wair.control._mpc",
-                          "The compiled VLIP MPC step and dense QP (wair_mpc.h).", -1, module_methods};
+                          "The compiled VLIP and HROM MPC steps and dense QP (wair_mpc.h, wair_hrom_mpc.h).", -1, module_methods};
 
 }  // namespace
 
@@ -478,7 +481,7 @@ PyMODINIT_FUNC PyInit__mpc(void) {
     if (PyModule_AddObject(m, "VlipStep", reinterpret_cast<PyObject *>(&VlipStepType)) < 0 ||
         PyModule_AddObject(m, "DenseQp", reinterpret_cast<PyObject *>(&DenseQpType)) < 0 ||
         PyModule_AddIntConstant(m, "NEED_MODEL", WAIR_NEED_MODEL) < 0 ||
-        PyModule_AddIntConstant(m, "NEED_RESCUE", WAIR_NEED_RESCUE) < 0) {
+        PyModule_AddIntConstant(m, "NEED_RESCUE", WAIR_NEED_RESCUE) < 0 || wair_add_hrom_step(m) < 0) {
         Py_DECREF(m);
         return nullptr;
     }

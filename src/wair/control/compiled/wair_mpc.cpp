@@ -710,7 +710,7 @@ const char *wair_status_name(int status) {
     static const char *const names[WAIR_STATUS_COUNT] = {
         "solved", "max_iter", "primal_infeasible", "dual_infeasible", "closest_primal_feasible", "not_run",
         "uncertified", "unknown", "not_finite", "overflow", "infeasible_bounds", "constraint_violation",
-        "unsolved", "need_model", "need_rescue"};
+        "unsolved", "need_model", "need_rescue", "singular", "cycling", "nonconvex", "need_terminal"};
     return status >= 0 && status < WAIR_STATUS_COUNT ? names[status] : "?";
 }
 

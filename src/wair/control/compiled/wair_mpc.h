@@ -36,9 +36,9 @@
 extern "C" {
 #endif
 
-/* Statuses of a step, the names of wair.control.qp.STATUSES and of the MPC's failures
- * (wair_status_name gives the name). WAIR_NEED_MODEL and WAIR_NEED_RESCUE are requests: the step
- * is not finished, see wair_mpc_step. */
+/* Statuses of a step, the names of wair.control.qp.STATUSES and of the MPCs' failures
+ * (wair_status_name gives the name). WAIR_NEED_MODEL, WAIR_NEED_RESCUE and WAIR_NEED_TERMINAL are
+ * requests: the step is not finished, see wair_mpc_step and wair_hrom_mpc_step. */
 enum wair_status {
     WAIR_SOLVED = 0,
     WAIR_MAX_ITER,
@@ -55,6 +55,10 @@ enum wair_status {
     WAIR_UNSOLVED,              /* the exact rescue failed too */
     WAIR_NEED_MODEL,            /* request: give the model asked for (wair_mpc_set_model), step again */
     WAIR_NEED_RESCUE,           /* request: solve the QP exactly, pass the result to wair_mpc_resume */
+    WAIR_SINGULAR,              /* the HROM's chart pitch at its Euler singularity (wair_hrom_mpc.h) */
+    WAIR_CYCLING,               /* the exact rescue (DAQP) cycled */
+    WAIR_NONCONVEX,             /* the exact rescue found the QP non-convex */
+    WAIR_NEED_TERMINAL,         /* request: give the terminal weight asked for (wair_hrom_mpc.h), step again */
     WAIR_STATUS_COUNT
 };
 
