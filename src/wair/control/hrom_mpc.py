@@ -44,8 +44,8 @@ built once. Engines (``HromMpcSettings.engine``): "python", the reference, the s
 and NumPy; "compiled" (dense only), the whole step in C++ (``compiled/wair_hrom_mpc.h``: the
 generated linearisation, the ZOH of ``zoh.c``, the condensing, the checks and the fallbacks, the same
 QP code), asking Python only for what it cannot do itself: a stance pair's terminal weight, once
-(SciPy's Riccati solve), and the DAQP rescue. The two agree to rounding (u within 1e-9 N, the same
-statuses and fallbacks: tests/test_hrom_mpc_compiled.py).
+(SciPy's Riccati solve), and the DAQP rescue. The two agree within the QP's tolerance (the same
+statuses and fallbacks; u within 1e-9 N at a tight ``eps_abs``: ``HromMpcSettings``' docstring).
 "dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
 per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step
 without an admissible solution falls back to the last plan's next input ("plan"), else holds the
@@ -199,6 +199,7 @@ class HromMpc:
             if self._compiled is not None:
                 u, plan, predicted, status, fallback, iterations = self._compiled.step(x, refs, stances, feet)
                 t = (time.perf_counter_ns() - t0) * 1e-3
+                self._last = self.selection(tuple(stances[0])).T @ u  # for ``models``: E'E = I, to rounding
                 return HromMpcResult(u, plan, predicted, status, fallback, iterations, t)
             status, fallback, iterations, plan, predicted = self._step(
                 np.asarray(x, dtype=float), np.asarray(refs, dtype=float), stances, feet

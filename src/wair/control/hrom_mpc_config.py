@@ -31,9 +31,12 @@ Why these defaults (measured on the paper's climb, 40 deg, mu 0.5, README "The H
 - ``terminal`` "lqr": the last state's cost is the discrete Riccati cost-to-go of the model of
   the first step (the horizon of 5 steps is 50 ms, short of the body's dynamics); "stage": the
   stage weights.
-- ``engine`` None: "python" (the reference: the step in Python over the compiled QP); "compiled"
-  (the dense form only): the whole step in C++ (``compiled/wair_hrom_mpc.h``), equal to the
-  reference to rounding (tests/test_hrom_mpc_compiled.py).
+- ``engine`` None: "compiled" for the dense form (the whole step in C++,
+  ``compiled/wair_hrom_mpc.h``: 1.9 times faster, measured), "python" for the sparse; "python"
+  is the reference, the step in Python over the same compiled QP. The two build the same QP to
+  1e-14 relative (NumPy's and Eigen's sums round differently), so their answers differ within the
+  QP's tolerance: u within 8e-8 N at ``eps_abs`` 1e-8, within 1e-11 N at 1e-11, with the same
+  statuses and fallbacks (tests/test_hrom_mpc_compiled.py).
 """
 
 from __future__ import annotations
@@ -105,7 +108,7 @@ class HromMpcSettings:
             raise ValueError(f"terminal: expected one of {TERMINALS}, got {self.terminal!r}")
         if self.qp_form not in QP_FORMS:
             raise ValueError(f"qp_form: expected one of {QP_FORMS}, got {self.qp_form!r}")
-        engine = "python" if self.engine is None else self.engine
+        engine = ("compiled" if self.qp_form == "dense" else "python") if self.engine is None else self.engine
         if engine not in ENGINES:
             raise ValueError(f"engine: expected one of {ENGINES} or None, got {self.engine!r}")
         if engine == "compiled" and self.qp_form != "dense":
