@@ -6,8 +6,10 @@ setup.py with the same floating-point flags: bit for bit)."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path, PurePosixPath
 
 import numpy as np
@@ -18,8 +20,10 @@ from wair.kernels import EMITTERS, Compiled, _ext
 from wair.kernels.export import export_files
 
 REPO = Path(__file__).resolve().parents[1]
-CMAKE = shutil.which("cmake")
-needs_cmake = pytest.mark.skipif(CMAKE is None, reason="cmake is not installed")
+#: CMake: the test extra's (``cmake`` from PyPI, beside this Python), else the machine's.
+CMAKE = shutil.which(
+    "cmake", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
+)
 
 #: Reads records "name n mode" then each input but p for n states and p, from stdin; prints the
 #: status and every output at full precision. mode "registry": through wair_registry.h (the batch
@@ -134,8 +138,7 @@ def programs(
 ) -> tuple[str, Path, Path]:
     """An emitter, and the C++ program linked to its export found at the install prefix and at
     the build folder."""
-    if CMAKE is None:
-        pytest.skip("cmake is not installed")
+    assert CMAKE is not None, "cmake: expected the test extra's (pip install -e '.[test]')"
     emitter = request.param
     root = tmp_path_factory.mktemp(f"export_{emitter}")
     _write(root / "export", export_files(emitter))
@@ -212,7 +215,6 @@ def _python(emitter: str, cases: list[tuple[str, str, list[np.ndarray]]]) -> lis
     return results
 
 
-@needs_cmake
 def test_cpp_program_linked_by_find_package_gives_pythons_numbers(programs: tuple[str, Path, Path]) -> None:
     emitter, installed, tree = programs
     p = Compiled(None, emitter).parameter_vector
@@ -229,7 +231,6 @@ def test_cpp_program_linked_by_find_package_gives_pythons_numbers(programs: tupl
             assert np.array_equal(np.asarray(c_out), py_out), where
 
 
-@needs_cmake
 def test_exported_registry_lists_the_manifests_functions(programs: tuple[str, Path, Path]) -> None:
     emitter, installed, _ = programs
     done = subprocess.run([installed], input="list\n", capture_output=True, text=True, timeout=60, check=True)
