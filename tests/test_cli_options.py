@@ -189,3 +189,62 @@ def test_sweep_design_and_montecarlo_take_the_scenario_file(tmp_path, capsys):
     assert "give the nominal climb once" in capsys.readouterr().err
     nominal = montecarlo._spec(_args("montecarlo", "--runs", "1", "--scenario", str(climb)))["scenario"]
     assert nominal["mu"] == 0.8 and nominal["params"]["thruster_max_thrust"] == 25.0
+
+
+def test_the_robot_file_overrides_only_the_keys_it_sets(tmp_path):
+    from wair.cli.options import run_scenario
+
+    climb = tmp_path / "climb.toml"
+    climb.write_text("duration = 0.2\n[params]\nvlip_height = 0.45\nthruster_max_thrust = 25.0\n")
+    robot = tmp_path / "robot.toml"
+    robot.write_text("[model]\nmass = 8.2\n")
+    s = run_scenario(_args("simulate", "--scenario", str(climb), "--params", str(robot)))
+    assert s.params == {"vlip_height": 0.45, "thruster_max_thrust": 25.0, "mass": 8.2}
+
+
+def test_file_errors_the_commands_report_as_bad_input(tmp_path, capsys):
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(bytes(range(128, 256)))
+    push = tmp_path / "push.toml"
+    push.write_text("duration = 0.3\npush_force = [50.0, 0.0, 0.0]\npush_time = 0.1\n")
+    spec = tmp_path / "spec.toml"
+    spec.write_text("duration = 0.3\n")
+    cases = [
+        (
+            ["simulate", "--scenario", str(binary)],
+            "--scenario: " + str(binary) + ": expected a readable TOML",
+        ),
+        (["simulate", "--params", str(binary)], "--params: " + str(binary) + ": expected a readable TOML"),
+        (["montecarlo", "--runs", "1", "--spec", str(binary)], str(binary) + ": expected a readable TOML"),
+        (["montecarlo", "--runs", "1", "--spec", str(spec)], "unknown top-level key 'duration'"),
+        (["simulate", "--scenario", str(push)], "push_force: expected --plant hrom or mujoco"),
+        (["sweep", "--slopes", "30", "--scenario", str(push)], "push_force: expected --plant hrom or mujoco"),
+        (
+            ["montecarlo", "--runs", "1", "--plant", "vlip", "--scenario", str(push)],
+            "--plant vlip has no body",
+        ),
+        (["sweep", "--slopes", "30", "--scheduler", "garbage"], "--scheduler garbage: "),
+        (["simulate", "--dt", "20", "--duration", "40"], "error: plant_dt: "),  # no --plant-dt option
+        (["simulate", "--dpi", "0"], "error: --dpi: "),
+    ]
+    for argv, needle in cases:
+        out = tmp_path / "out"
+        assert cli.main([*argv, "--out", str(out)]) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err and "Traceback" not in err, (argv, err)
+        assert not out.exists()
+
+
+def test_a_scenario_file_without_mu_leaves_design_its_default_mus(tmp_path, capsys):
+    climb = tmp_path / "climb.toml"
+    climb.write_text("[params]\nthruster_max_thrust = 25.0\n")
+    out = tmp_path / "design"
+    assert (
+        cli.main(
+            ["design", "--slopes", "40", "--deflection", "20", "--scenario", str(climb), "--out", str(out)]
+        )
+        == 0
+    )
+    rows = json.loads((out / "design.json").read_text())["rows"]
+    assert [r["mu"] for r in rows] == [0.3, 0.5, 1.0] and {r["max_thrust_N"] for r in rows} == {25.0}
+    capsys.readouterr()

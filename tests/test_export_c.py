@@ -271,3 +271,28 @@ def test_get_include_holds_the_generated_headers() -> None:
     for header in ("wair_registry.h", "sympy/wair_sympy.h", "casadi/wair_casadi.h"):
         assert (include / header).is_file(), header
     assert "get_include" in dir(wair)
+
+
+def test_an_export_builds_under_a_strict_robot_build_and_refuses_a_shared_prefix(tmp_path: Path) -> None:
+    """-Wall -Wextra -Werror over the whole tree builds; installing over another emitter's export
+    fails naming both (its registry and package files would name the wrong library)."""
+    _write(tmp_path / "export", export_files("casadi"))
+    build, prefix = tmp_path / "build", tmp_path / "prefix"
+    _cmake(
+        "-S",
+        tmp_path / "export",
+        "-B",
+        build,
+        "-DCMAKE_C_FLAGS=-Wall -Wextra -Werror",
+        "-DCMAKE_INSTALL_LIBDIR=lib",
+    )
+    _cmake("--build", build, "-j", "1")
+    config = prefix / "lib" / "cmake" / "wair" / "wairConfig.cmake"
+    config.parent.mkdir(parents=True)
+    config.write_text('set(wair_EMITTER "sympy")\n')  # what the sympy export installs there
+    done = subprocess.run([CMAKE, "--install", build, "--prefix", prefix], capture_output=True, text=True)
+    assert done.returncode != 0 and "holds another emitter's export" in done.stderr, done.stderr
+    assert not (prefix / "include").exists()
+    config.unlink()
+    _cmake("--install", build, "--prefix", prefix)
+    assert (prefix / "include" / "wair" / "wair_casadi.h").is_file()

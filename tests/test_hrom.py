@@ -579,6 +579,8 @@ def test_bad_emitter_and_params_raise() -> None:
     [
         ({"mass": -1.0}, r"HuskyParams.mass: expected a positive value"),
         ({"mass": 0.0}, r"HuskyParams.mass: expected a positive value"),
+        ({"mass": 1e308}, r"HuskyParams.mass: expected a positive value <= 1000, got 1e\+308"),
+        ({"gravity": 1e3}, r"HuskyParams.gravity: expected a positive value <= 100"),
         ({"gravity": np.nan}, r"HuskyParams.gravity: contains NaN or inf"),
         ({"mass": "heavy"}, r"HuskyParams.mass: expected real numbers of shape \(\)"),
         ({"mass": [8.0, 1.0]}, r"HuskyParams.mass: expected shape \(\), got \(2,\)"),

@@ -122,3 +122,74 @@ def test_load_refuses_what_is_not_a_run_folder(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="log.csv"):
         wair.load(good)
     shutil.rmtree(good)
+
+
+def _corrupted(tmp_path: Path, name: str, edit) -> Path:
+    """A copy of a short VLIP run's folder with ``edit(summary)`` applied to its summary.json."""
+    base = tmp_path / "base"
+    if not base.exists():
+        base.mkdir()
+        write_run(wair.simulate(duration=0.1), base, figures=False)
+    folder = tmp_path / name
+    shutil.copytree(base, folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    edit(summary)
+    (folder / "summary.json").write_text(json.dumps(summary))
+    return folder
+
+
+@pytest.mark.parametrize(
+    ("name", "edit", "needle"),
+    [("no_params", lambda s: s["provenance"].pop("params"), "provenance.params: expected a JSON object"),
+     ("params_list", lambda s: s["provenance"].update(params=[1]), "provenance.params"),
+     ("no_scenario", lambda s: s["provenance"].pop("scenario"), "provenance.scenario: expected"),
+     ("scenario_list", lambda s: s["provenance"].update(scenario=[1]), "provenance.scenario"),
+     ("unknown_field", lambda s: s["provenance"]["scenario"].update(zz=1), "unknown fields ['zz']"),
+     ("bad_plant", lambda s: s.update(plant="rocket"), "plant: expected one of"),
+     ("bad_mass", lambda s: s["provenance"]["params"]["model"].update(mass=-3), "HuskyParams.mass"),
+     ("hrom_without_settings", lambda s: s.update(plant="hrom"), "provenance.settings"),
+     ("bad_settings", lambda s: s["provenance"].update(settings={"x": 1}), "missing key 'mpc'")],
+)  # fmt: skip
+def test_a_summary_that_does_not_rebuild_is_refused_naming_the_file(tmp_path, name, edit, needle) -> None:
+    folder = _corrupted(tmp_path, name, edit)
+    with pytest.raises(ValueError) as err:
+        wair.load(folder)
+    assert str(err.value).startswith(f"{folder / 'summary.json'}: ") and needle in str(err.value), err.value
+
+
+def test_a_log_that_is_not_a_run_s_is_refused(tmp_path) -> None:
+    for name, text in (("empty", ""), ("other", "a,b\n1,2\n")):
+        folder = _corrupted(tmp_path, name, lambda s: None)
+        (folder / "log.csv").write_text(text)
+        with pytest.raises(ValueError, match=r"log\.csv: expected a log wair wrote"):
+            wair.load(folder)
+
+
+def test_a_results_folder_never_makes_wair_import_a_module(tmp_path, monkeypatch) -> None:
+    marker = tmp_path / "imported"
+    (tmp_path / "planted.py").write_text(f"open({str(marker)!r}, 'w').close()\nclass Scenario: pass\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    folder = _corrupted(
+        tmp_path, "planted", lambda s: s["provenance"].update(scenario_type="planted.Scenario")
+    )
+    with pytest.raises(ValueError, match="not loaded here: import it and pass it"):
+        wair.load(folder)
+    assert not marker.exists()
+
+
+def test_a_subclass_not_loaded_is_refused_and_rebuilt_when_given(tmp_path) -> None:
+    kind = f"{__name__}.{_SteeperScenario.__qualname__}"
+    folder = _corrupted(tmp_path, "mine", lambda s: s["provenance"].update(scenario_type="elsewhere.Mine"))
+    with pytest.raises(ValueError, match="elsewhere.Mine, not loaded here"):
+        wair.load(folder)
+    with pytest.raises(ValueError, match="scenario_class: expected the run's class elsewhere.Mine"):
+        wair.load(folder, scenario_class=_SteeperScenario)
+    folder = _corrupted(tmp_path, "steeper", lambda s: s["provenance"].update(scenario_type=kind))
+    assert type(wair.load(folder).scenario) is _SteeperScenario
+    assert type(wair.load(folder, scenario_class=_SteeperScenario).scenario) is _SteeperScenario
+
+
+def test_a_study_folder_is_not_a_run(tmp_path) -> None:
+    (tmp_path / "summary.json").write_text(json.dumps({"spec": {}, "study": {}, "provenance": {}}))
+    with pytest.raises(ValueError, match="a Monte Carlo study's folder, not a run's"):
+        wair.load(tmp_path)

@@ -274,3 +274,23 @@ def test_a_subclass_is_kept_and_its_reference_used(tmp_path: Path) -> None:
     assert _Labelled.from_toml(tmp_path / "l.toml") == s and s.replace(mu=0.4).label == s.label
     with pytest.raises(ValueError, match="unknown key 'label'"):
         Scenario.from_toml(tmp_path / "l.toml")
+
+
+def test_a_table_far_from_any_slope_is_refused():
+    from wair.sim.reference import POSITION_MAX
+
+    with pytest.raises(ValueError, match=r"reference_table: row 2: x = 1e\+300 m beyond"):
+        Scenario(reference_table=((0.0, 0.0, 0.2), (1.0, 1e300, 0.2)))
+    Scenario(reference_table=((0.0, 0.0, 0.2), (1.0, POSITION_MAX, 0.2)))  # at the bound: taken
+
+
+def test_a_subclass_keeps_its_own_field_types():
+    import dataclasses
+
+    @dataclasses.dataclass(frozen=True)
+    class Flagged(Scenario):
+        flag: bool = False
+        n: int = 3
+
+    s = Flagged(flag=True)
+    assert s.flag is True and type(s.n) is int and type(s.horizon) is int and type(s.mu) is float

@@ -19,6 +19,16 @@ MU_MAX = 10.0
 #: Largest force (N) accepted as a bound or limit anywhere (force bounds, T_max, lambda_min):
 #: ten thousand times the robot's weight.
 FORCE_MAX = 1e5
+#: The scalar parameters that must be positive, and their largest values (SI units: kg, m/s^2, m,
+#: N, m): beyond them the numbers describe no legged robot and only overflow the models.
+POSITIVE_BOUNDS = {
+    "mass": 1e3,
+    "gravity": 100.0,
+    "vlip_height": 10.0,
+    "thruster_max_thrust": FORCE_MAX,
+    "leg_length_min": 10.0,
+    "hip_angle_max": math.inf,  # its own check: an angle in (0, pi]
+}
 
 
 def real_number(name: str, value, ok, expected: str) -> float:
@@ -104,16 +114,11 @@ class HuskyParams:
                 raise ValueError(f"HuskyParams.{f.name}: contains NaN or inf")
             value.flags.writeable = False
             object.__setattr__(self, f.name, float(value) if value.shape == () else value)
-        for name in (
-            "mass",
-            "gravity",
-            "vlip_height",
-            "thruster_max_thrust",
-            "leg_length_min",
-            "hip_angle_max",
-        ):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"HuskyParams.{name}: expected a positive value, got {getattr(self, name)}")
+        for name, high in POSITIVE_BOUNDS.items():
+            value = getattr(self, name)
+            if not 0 < value <= high:
+                most = "" if high == math.inf else f" <= {high:g}"
+                raise ValueError(f"HuskyParams.{name}: expected a positive value{most}, got {value}")
         self._check_inertia()
         self._check_legs()
         self._check_fans()
@@ -221,6 +226,18 @@ class HuskyParams:
         except ValueError as e:
             raise ValueError(f"{path}: {e}") from None
 
+    @classmethod
+    def toml_values(cls, path: str | PathLike) -> dict:
+        """The fields a robot file sets, by name (only those: an override of some other robot's),
+        checked as ``from_toml`` checks them."""
+        path = Path(path)
+        values = _read_toml(path)
+        try:
+            cls(**values)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+        return values
+
     def to_dict(self) -> dict[str, dict[str, float | list]]:
         """The parameters as ``husky.toml``'s tables: {"model": {...}, "limits": {...}}, arrays as
         nested lists (JSON- and TOML-ready)."""
@@ -247,7 +264,7 @@ def _read_toml(path: Path) -> dict:
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as e:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ValueError(f"{path}: expected a readable TOML robot file ({e})") from None
     tables = ", ".join(f"[{t}]" for t in TABLES)
     values = {}

@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     _check_numbers(args)
     figure_format = options.figure_format(args)
     scenario = options.base_scenario(args)
-    mus = [scenario.mu] if args.scenario is not None and "mu" not in args.given else args.mu
+    mus = [scenario.mu] if options.scenario_gives(args, "mu") and "mu" not in args.given else args.mu
     least = {} if args.lambda_min is None else {"lambda_min": args.lambda_min}
     settings = StaticsSettings(roll=None if args.roll else 0.0, **least)
     cases = len(slopes) * len(mus) * len(args.deflection)

@@ -177,13 +177,15 @@ def checked(make, *args, **kwargs):
 
 
 def option_names(message: str) -> str:
-    """Name the command-line option in a Scenario message ("slope_deg: ..." -> "--slope: ...")."""
-    for field, option in (("slope_deg", "--slope"), ("discretisation", "--discretisation")):
-        if message.startswith(field + ":"):
-            return option + message[len(field) :]
+    """Name the command-line option in a Scenario message ("slope_deg: ..." -> "--slope: ..."); a
+    field no option sets keeps its own name (a scenario file's key)."""
     name = message.split(":", 1)[0]
-    if name.isidentifier():
-        return "--" + name.replace("_", "-") + message[len(name) :]
+    options = {
+        field: "--" + dest.replace("_", "-")
+        for dest, field in (*RUN_FIELDS, ("format", "format"), ("dpi", "dpi"))
+    }
+    if name in options:
+        return options[name] + message[len(name) :]
     return message
 
 
@@ -210,13 +212,23 @@ RUN_FIELDS = (
 
 
 def robot_params(args) -> dict:
-    """The HuskyParams overrides of --params ({} without it), flat (field: value)."""
+    """The HuskyParams fields --params' file sets ({} without it): only those, so that they override
+    the scenario's ``params`` and leave its other keys alone."""
     from ..params import HuskyParams
 
     if args.params is None:
         return {}
-    robot = _from_file("--params", HuskyParams.from_toml, args.params).to_dict()
-    return {k: v for table in robot.values() for k, v in table.items()}
+    return _from_file("--params", HuskyParams.toml_values, args.params)
+
+
+def scenario_gives(args, field: str) -> bool:
+    """Whether --scenario's file sets ``field`` (False without one)."""
+    import tomllib
+
+    if args.scenario is None:
+        return False
+    with open(args.scenario, "rb") as f:  # read and checked by ``base_scenario`` already
+        return field in tomllib.load(f)
 
 
 def base_scenario(args):
@@ -247,7 +259,11 @@ def run_scenario(args, **values):
     given = {field: getattr(args, dest) for dest, field in RUN_FIELDS if hasattr(args, dest)}
     if args.scenario is not None:
         given = {field: v for dest, field in RUN_FIELDS if dest in args.given for v in [getattr(args, dest)]}
-    return checked(base.replace, **(given | values))
+    scenario = checked(base.replace, **(given | values))
+    if getattr(args, "plant", None) == "vlip" and any(scenario.push_force):
+        where = f"--scenario {args.scenario}: push_force"
+        raise UsageError(f"{where}: expected --plant hrom or mujoco (the VLIP plant has no body)")
+    return scenario
 
 
 def controllers(args) -> tuple[str, ...]:
@@ -272,8 +288,8 @@ def reachable(scheduler: str | None) -> Iterator[None]:
 
     try:
         yield
-    except SchedulerUnreachable as e:
-        raise UsageError(f"--scheduler {scheduler}: {e}") from None
+    except (SchedulerUnreachable, ValueError) as e:  # ValueError: not an address (Dask's words)
+        raise UsageError(f"--scheduler {scheduler}: {e}; expected an address like tcp://host:8786") from None
 
 
 def report(out: Path, t_wall: float, summary: dict | None = None, prog: str = "wair") -> int:

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         )
     figure_format = options.figure_format(args)
     mus = args.mu
-    if args.scenario is not None and "mu" not in args.given:
+    if options.scenario_gives(args, "mu") and "mu" not in args.given:
         mus = [options.base_scenario(args).mu]
     base = options.run_scenario(args, slope_deg=slopes[0], mu=mus[0])
     grid = options.checked(sweep.grid, base, args.plant, slopes, mus, args.deflection, controllers)

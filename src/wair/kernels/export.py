@@ -189,7 +189,8 @@ def export_files(emitter: str) -> dict[str, bytes]:
     ``wair_registry.h``; ``src/``: its sources, the private headers they include and
     ``wair_registry.c``; ``CMakeLists.txt`` and ``cmake/wairConfig.cmake``: the library
     ``wair::wair_<emitter>`` (alias ``wair::wair``) for ``find_package(wair)`` from the build
-    folder or the install prefix; ``README.md``.
+    folder or the install prefix, and ``cmake/wairPrefixCheck.cmake`` (an install over another
+    emitter's export is refused); ``README.md``.
     """
     if not isinstance(emitter, str) or emitter not in EMITTERS:
         raise ValueError(f"emitter: expected one of {EMITTERS}, got {emitter!r}")
@@ -215,5 +216,6 @@ def export_files(emitter: str) -> dict[str, bytes]:
     }
     files["CMakeLists.txt"] = _render("CMakeLists.txt", values)
     files["cmake/wairConfig.cmake"] = _render("wairConfig.cmake", values)
+    files["cmake/wairPrefixCheck.cmake"] = _render("wairPrefixCheck.cmake", values)
     files["README.md"] = _render("README.md", values)
     return dict(sorted(files.items()))

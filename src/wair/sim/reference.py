@@ -17,6 +17,9 @@ import numpy as np
 #: Largest |speed| (m/s) of the reference and of the initial state: an 8 kg climbing robot does
 #: not run at 10 m/s.
 SPEED_MAX = 10.0
+#: Largest |position| (m) of the start and of a table's rows: positions stay where a float
+#: resolves a millimetre stride by far.
+POSITION_MAX = 1e4
 #: Columns of the reference profiles: velocity knots, and rows of a table (and of its CSV).
 KNOT_COLUMNS, TABLE_COLUMNS = ("t", "v"), ("t", "x", "xdot")
 #: A number as a field may hold it (Python's or NumPy's).
@@ -28,8 +31,9 @@ def check_profile(
 ) -> tuple[tuple[float, ...], ...]:
     """``rows`` of a reference profile as tuples of floats, checked: each row ``len(columns)``
     finite numbers (``columns`` names them: ``KNOT_COLUMNS`` or ``TABLE_COLUMNS``), the first time
-    0 s, times strictly increasing, speeds (the last column) within ``SPEED_MAX``. ValueError
-    naming ``name`` and the row (``labels[i]``, default "row i+1")."""
+    0 s, times strictly increasing, speeds (the last column) within ``SPEED_MAX``, a table's x
+    within ``POSITION_MAX``. ValueError naming ``name`` and the row (``labels[i]``, default "row
+    i+1")."""
     if isinstance(rows, str) or not isinstance(rows, Sequence | np.ndarray):
         raise ValueError(f"{name}: expected a list of ({', '.join(columns)}) rows, got {rows!r}")
     out: list[tuple[float, ...]] = []
@@ -45,6 +49,8 @@ def check_profile(
             raise ValueError(f"{where}: expected the profile to start at t = 0 s, got t = {values[0]!r} s")
         if out and values[0] <= out[-1][0]:
             raise ValueError(f"{where}: t = {values[0]!r} s is not after the previous row's {out[-1][0]!r} s")
+        if columns == TABLE_COLUMNS and abs(values[1]) > POSITION_MAX:
+            raise ValueError(f"{where}: x = {values[1]!r} m beyond {POSITION_MAX:g} m")
         if abs(values[-1]) > SPEED_MAX:
             raise ValueError(f"{where}: {columns[-1]} = {values[-1]!r} m/s beyond {SPEED_MAX:g} m/s")
         out.append(values)

@@ -49,6 +49,7 @@ from ..dynamics.vlip import DISCRETISATIONS, Vlip
 from ..params import FORCE_MAX, MU_MAX, HuskyParams
 from .reference import (
     KNOT_COLUMNS,
+    POSITION_MAX,
     SPEED_MAX,
     TABLE_COLUMNS,
     Number,
@@ -60,8 +61,6 @@ from .reference import (
 #: A speed error beyond twice the largest speed (no admissible start or reference step has one)
 #: is a diverged state, m/s.
 SPEED_ERROR_MAX = 2.0 * SPEED_MAX
-#: Largest |x0| (m): positions stay where a float resolves a millimetre stride by far.
-POSITION_MAX = 1e4
 #: Stride bounds (m): from a centimetre to ten metres.
 STRIDE_MIN, STRIDE_MAX = 0.01, 10.0
 #: Largest foot spacing (m) accepted.
@@ -138,9 +137,9 @@ class Scenario:
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}: expected one of {allowed}, got {getattr(self, name)!r}")
-        for f in fields(self):  # plain Python numbers from here on (JSON-ready, one type each)
-            value = getattr(self, f.name)
-            if isinstance(value, Number):
+        for f in fields(Scenario):  # plain Python numbers from here on (JSON-ready, one type each)
+            value = getattr(self, f.name)  # (a subclass's own fields are its business)
+            if isinstance(value, Number) and not isinstance(value, bool):
                 object.__setattr__(self, f.name, int(value) if f.name == "horizon" else float(value))
         p = self.husky_params()  # raises ValueError on a bad override
         rate = math.sqrt(self.lambda_y_max / (p.mass * p.vlip_height))

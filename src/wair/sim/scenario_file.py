@@ -58,7 +58,7 @@ def read_scenario(cls: type[S], path: str | PathLike) -> S:
     try:
         with path.open("rb") as f:
             data = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as e:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ValueError(f"{path}: expected a readable TOML scenario file ({e})") from None
     try:
         return scenario_from_dict(cls, data, path.parent)

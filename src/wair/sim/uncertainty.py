@@ -301,7 +301,7 @@ def read_spec(path: str | PathLike | None, plant: str = "hrom") -> dict:
     try:
         with Path(path).open("rb") as f:
             return tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as e:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise ValueError(f"{path}: expected a readable TOML spec ({e})") from None
 
 
@@ -319,7 +319,10 @@ def study(
     to ``folder`` (the spec file's)."""
     unknown = sorted(set(spec) - {"scenario", "study", "factors"})
     if unknown:
-        raise ValueError(f"{where}: unknown table [{unknown[0]}]; expected [scenario], [study], [factors]")
+        what = (
+            f"table [{unknown[0]}]" if isinstance(spec[unknown[0]], dict) else f"top-level key {unknown[0]!r}"
+        )
+        raise ValueError(f"{where}: unknown {what}; expected the tables [scenario], [study], [factors]")
     try:
         return _study(spec, plant, controller, folder)
     except ValueError as e:
@@ -346,6 +349,8 @@ def _study(spec: dict, plant: str, controller: str, folder: str | PathLike) -> S
     model = options.get("controller_model", "sampled" if plant == "vlip" else "nominal")
     if model not in ("nominal", "sampled"):
         raise ValueError(f"study.controller_model: expected 'nominal' or 'sampled', got {model!r}")
+    if plant == "vlip" and any(scenario.push_force):
+        raise ValueError("scenario.push_force: --plant vlip has no body to push")
     if plant == "vlip" and model != "sampled":
         raise ValueError(
             "study.controller_model: the VLIP plant's one model is its controller's too: expected 'sampled'"

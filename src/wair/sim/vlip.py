@@ -65,9 +65,9 @@ def simulate(
 
     ``progress(done, total)`` is called about a hundred times, in MPC steps. ``record_qp`` keeps
     each step's QP (``Mpc.qp()``) in ``Run.qps`` for reference solves and benchmarks.
-    Raises ValueError on invalid inputs (before doing anything); never on a run that fails: a
-    failing QP is counted and falls back (see ``wair.control.mpc``), a diverged state stops the
-    run, and the summary's verdict (``success``, ``failure``) says so.
+    Raises ValueError on invalid inputs (before doing anything; a push too: the VLIP has no body);
+    never on a run that fails: a failing QP is counted and falls back (see ``wair.control.mpc``),
+    a diverged state stops the run, and the summary's verdict (``success``, ``failure``) says so.
     """
     if scenario is None:
         scenario = Scenario()
@@ -75,6 +75,10 @@ def simulate(
         raise ValueError(f"scenario: expected a wair.Scenario or None, got {type(scenario).__name__}")
     if overrides:
         scenario = scenario.replace(**overrides)
+    if any(scenario.push_force):
+        raise ValueError(
+            "push_force: the VLIP plant has no body to push; expected (0, 0, 0) (the HROM plants take it)"
+        )
     wall0 = time.perf_counter()
     vlip = Vlip(scenario.husky_params())
     log, stop, qps = _closed_loop(scenario, vlip, progress, record_qp)

@@ -37,13 +37,17 @@ target_include_directories(wair_@EMITTER@
 # The numbers of wair's Python runtime, bit for bit: the C evaluates every operation in the order
 # written, with no contraction into FMA (ISO C99 without extensions, -ffp-contract=off), and math.h
 # need not set errno.
+# Generated functions take every model input, used or not: a robot build's -Wextra -Werror (set
+# for the whole tree, add_subdirectory included) must not fail on an unused parameter here.
 target_compile_options(wair_@EMITTER@ PRIVATE
-  "$<$<C_COMPILER_ID:GNU,Clang,AppleClang>:-ffp-contract=off;-fno-math-errno>")
+  "$<$<C_COMPILER_ID:GNU,Clang,AppleClang>:-ffp-contract=off;-fno-math-errno;-Wno-unused-parameter>")
 if(UNIX)
   target_link_libraries(wair_@EMITTER@ PRIVATE m)
 endif()
 
 set(WAIR_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/wair)
+install(CODE "set(WAIR_CMAKE_DIR \"${WAIR_CMAKE_DIR}\")")
+install(SCRIPT cmake/wairPrefixCheck.cmake)  # first: a prefix holding another emitter's export is refused
 install(TARGETS wair_@EMITTER@ EXPORT wairTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
