@@ -2,7 +2,8 @@
 compiled MPC steps ``wair.control._mpc`` from ``src/wair/control/compiled/`` (their C APIs,
 ``wair_mpc.h`` and ``wair_hrom_mpc.h``, and sources ship in the package for C programs to build
 with); the HROM MPC's step links the generated linearisation and the exact discretisation
-(``src/wair/kernels/zoh.c``) too, compiled with the C flags of ``wair.kernels._ext``.
+(``src/wair/kernels/zoh.c``) too, compiled with the C flags of ``wair.kernels._ext``, and both
+steps DAQP's C sources (``third_party/daqp``, vendored: the optional ``qp_solver="daqp"``).
 
 Only a C/C++ compiler, NumPy's headers and the headers of the wheels ``proxsuite`` (the QP solver)
 and ``cmeel-eigen`` (Eigen) are needed, all build requirements in pyproject.toml: SymPy and
@@ -34,6 +35,10 @@ HROM_C = [
     "generated/casadi/wair_casadi.c",
     "generated/casadi/wair_casadi_impl.c",
 ]
+# DAQP (third_party/daqp, the compiled steps' qp_solver "daqp"): its C sources, with its wheel's flags.
+DAQP = "third_party/daqp"
+DAQP_C = sorted(str(p) for p in Path(DAQP, "src").glob("*.c"))
+DAQP_FLAGS = ["-O3", "-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math"]
 C_FLAGS = ["-O3", "-fno-math-errno", "-std=c99"]
 CXX_FLAGS = ["-O3", "-std=c++17", "-g0"]  # -g0: no debug information (Python's flags have -g; 20% slower)
 
@@ -64,6 +69,8 @@ class BuildExt(build_ext):
             out, include = os.path.join(self.build_temp, "hrom_c"), ["generated", "src/wair/kernels"]
             ext.extra_objects = self.compiler.compile(
                 HROM_C, out, include_dirs=include, extra_postargs=C_FLAGS
+            ) + self.compiler.compile(
+                DAQP_C, out, include_dirs=[f"{DAQP}/include"], extra_postargs=DAQP_FLAGS
             )
         super().build_extension(ext)
 
@@ -81,11 +88,17 @@ setup(
             MPC,
             sources=[
                 MPC_CORE,
-                *(f"{COMPILED}/{f}" for f in ("_mpc.cpp", "wair_hrom_mpc.cpp", "_hrom_step.cpp")),
+                *(
+                    f"{COMPILED}/{f}"
+                    for f in ("_mpc.cpp", "wair_hrom_mpc.cpp", "wair_dare.cpp", "wair_daqp.cpp")
+                ),
+                f"{COMPILED}/_hrom_step.cpp",
+                f"{COMPILED}/_daqp_qp.cpp",
             ],
-            depends=[f"{COMPILED}/wair_mpc.h", f"{COMPILED}/wair_hrom_mpc.h", *HROM_C],
+            depends=[f"{COMPILED}/wair_mpc.h", f"{COMPILED}/wair_hrom_mpc.h", *HROM_C, *DAQP_C],
             include_dirs=[
                 COMPILED,
+                f"{DAQP}/include",
                 "generated",
                 "src/wair/kernels",
                 numpy.get_include(),

@@ -3,16 +3,18 @@
 1. One step of each MPC, measured like ``Mpc.solve`` (the whole call: linearisation, exact ZOH,
    condensing, the QP, its certificate, the checks), over the 1000 steps of the paper's 10 s climb
    on the HROM plant: median and p99; the VLIP MPC's steps of the same climb beside it (the
-   ``--controller vlip`` run). Targets: the HROM MPC's step median <= 150 us, p99 <= 400 us
-   (issue 8); the compiled step's median <= 50 us (issue 12).
+   ``--controller vlip`` run); the compiled step with ``qp_solver="daqp"`` (DAQP compiled,
+   warm-started from the last step's working set) beside ProxSuite's. Targets: the HROM MPC's
+   step median <= 150 us, p99 <= 400 us (issue 8); the compiled step's median <= 50 us (issue 12).
 2. Dense (condensed) against sparse: the HROM MPC's step in both forms on the same climb; the
    compiled step (``engine="compiled"``, ``compiled/wair_hrom_mpc.h``) against the Python one on the
    same recorded inputs, the two called in turn on each step (median, p99, their ratio).
 3. The QP alone, on the 1000 recorded QPs of the climb, solved in sequence (warm where the solver
    can): ProxSuite (its settings as ``wair.control.qp`` sets them, warm-started, without the
    certificate and the retries; its own C++ setup + solve time too), ``CompiledQp`` (the compiled
-   step's QP: the same update, warm -> cold policy and certificate), DAQP (dual active set,
-   cold), Clarabel (interior point, cold); medians and p99 and the ratio to ProxSuite.
+   step's QP: the same update, warm -> cold policy and certificate), DAQP compiled (``DaqpQp``,
+   the step's ``qp_solver="daqp"``) warm and cold, DAQP through Python (dual active set, cold),
+   Clarabel (interior point, cold); medians and p99 and the ratio to ProxSuite.
 4. The closed loop: the 10 s climb with each controller, wall time and the factor to real time
    (targets >= 20x, issue 8, and >= 150x, issue 12), split into MPC, controller, plant and the rest.
 
@@ -31,6 +33,7 @@ import proxsuite
 from _report import machine, write_result
 from scipy import sparse
 
+from wair.control import _mpc
 from wair.control.hrom import HromSettings
 from wair.control.hrom_mpc import HromMpc
 from wair.control.hrom_mpc_config import HromMpcSettings
@@ -73,13 +76,17 @@ def _recorded(scenario: Scenario) -> tuple[list, list, MpcLoop]:
     return qps, steps, loop
 
 
+ENGINES = {"python": {"engine": "python"}, "compiled": {"engine": "compiled"},
+           'compiled, qp_solver "daqp"': {"engine": "compiled", "qp_solver": "daqp"}}  # fmt: skip
+
+
 def _engines(loop: MpcLoop, steps: list) -> dict[str, np.ndarray]:
-    """Step times (us, ``solve_time_us``) of each engine on the recorded steps, called in turn."""
-    m, out = loop.hmpc, {"python": [], "compiled": []}
+    """Step times (us, ``solve_time_us``) of each engine (and solver) on the recorded steps, in turn."""
+    m, out = loop.hmpc, {name: [] for name in ENGINES}
     mpcs = {
-        engine: HromMpc(m.model, loop.scenario.slope, m.mu, m.horizon, m.dt, m.pitch_range, m.pitch_target,
-                        dataclasses.replace(m.settings, engine=engine))
-        for engine in out
+        name: HromMpc(m.model, loop.scenario.slope, m.mu, m.horizon, m.dt, m.pitch_range, m.pitch_target,
+                      dataclasses.replace(m.settings, **changes))
+        for name, changes in ENGINES.items()
     }  # fmt: skip
     for _ in range(PASSES):
         for mpc in mpcs.values():
@@ -125,6 +132,22 @@ def _compiled_qp(qps: list, settings: QpSettings) -> np.ndarray:
     return np.array(out)
 
 
+def _daqp_compiled(qps: list, warm: bool) -> np.ndarray:
+    """Wall us of DAQP compiled (``_mpc.DaqpQp``, the compiled step's ``qp_solver="daqp"``): every part
+    but the constant box given (the Hessian is new every step), warm from the last working set or cold."""
+    d0 = qps[0]
+    qp = _mpc.DaqpQp(len(d0.g), len(d0.C), HromMpcSettings().eps_abs)
+    qp.solve(d0.H, d0.g, d0.C, d0.l, d0.u, d0.lb, d0.ub)
+    out = []
+    for d in qps[1:]:
+        if not warm:
+            qp.forget()
+        t = time.perf_counter_ns()
+        qp.solve(d.H, d.g, d.C, d.l, d.u, None, None)
+        out.append((time.perf_counter_ns() - t) * 1e-3)
+    return np.array(out)
+
+
 def _daqp(qps: list) -> np.ndarray:
     out = []
     for d in qps[1:]:
@@ -166,6 +189,9 @@ def main() -> None:
         "vlip": _runs(HromSettings(), scenario),
         "hrom-mpc": _runs(HromSettings(controller="hrom-mpc"), scenario),
         "hrom-mpc, compiled": _runs(HromSettings(controller="hrom-mpc", mpc=compiled), scenario),
+        'hrom-mpc, compiled, qp_solver "daqp"': _runs(
+            HromSettings(controller="hrom-mpc", mpc=dataclasses.replace(compiled, qp_solver="daqp")), scenario
+        ),
         "hrom-mpc, sparse": _runs(
             HromSettings(controller="hrom-mpc", mpc=HromMpcSettings(qp_form="sparse")), scenario
         ),
@@ -183,6 +209,7 @@ def main() -> None:
     targets = {
         "hrom-mpc": f"median <= {STEP_MEDIAN_US:g}, p99 <= {STEP_P99_US:g}",
         "hrom-mpc, compiled": f"median <= {COMPILED_MEDIAN_US:g}",
+        'hrom-mpc, compiled, qp_solver "daqp"': f"median <= {COMPILED_MEDIAN_US:g}",
     }
     for name, run in runs.items():
         lines.append(f"| {name} | {_stats(run.log['solve_us'])} | {targets.get(name, '')} |")
@@ -191,6 +218,7 @@ def main() -> None:
     qps, steps, loop = _recorded(scenario)
     engines = _engines(loop, steps)
     ratio = np.median(engines["python"]) / np.median(engines["compiled"])
+    daqp_ratio = np.median(engines["compiled"]) / np.median(engines['compiled, qp_solver "daqp"'])
     lines += [
         f"Both engines on the same {len(steps)} recorded steps, called in turn ({PASSES} passes):",
         "",
@@ -198,7 +226,7 @@ def main() -> None:
         "|---|---|---|---|",
         *(f"| {name} | {_stats(us)} |" for name, us in engines.items()),
         "",
-        f"Python / compiled step, median: {ratio:.2f}x",
+        f"Python / compiled step, median: {ratio:.2f}x; compiled, ProxSuite / DAQP: {daqp_ratio:.2f}x",
         "",
     ]
     wall, own = _proxsuite(qps)
@@ -206,7 +234,12 @@ def main() -> None:
     peers["CompiledQp (the compiled step's QP: update, policy, certificate)"] = _compiled_qp(
         qps, loop.hmpc.prediction.qp_settings
     )
-    peers |= {"DAQP (cold)": _daqp(qps), "Clarabel (cold)": _clarabel(qps)}
+    peers |= {
+        'DAQP compiled (the step\'s qp_solver "daqp"), warm: update + solve': _daqp_compiled(qps, True),
+        "DAQP compiled, cold (the working set emptied)": _daqp_compiled(qps, False),
+        "DAQP through Python (cold)": _daqp(qps),
+        "Clarabel (cold)": _clarabel(qps),
+    }
     d0 = qps[0]
     lines += [
         f"## 3. The QP alone: {len(qps)} recorded QPs, {len(d0.g)} variables, {len(d0.C)} rows, "
@@ -220,9 +253,13 @@ def main() -> None:
     rest = np.median(engines["compiled"]) - np.median(
         peers[next(k for k in peers if k.startswith("Compiled"))]
     )
+    rest_daqp = np.median(engines['compiled, qp_solver "daqp"']) - np.median(
+        peers[next(k for k in peers if k.startswith("DAQP compiled"))]
+    )
     lines += [
         "",
-        f"The compiled step's median less its QP's: {rest:.1f} us (linearise, ZOH, condense, checks)",
+        f"The compiled step's median less its QP's: {rest:.1f} us with ProxSuite, {rest_daqp:.1f} us with "
+        "DAQP (linearise, ZOH, condense, checks)",
     ]
     lines += [
         "",

@@ -7,8 +7,9 @@ All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 
    API's ``wair_mpc_step`` timed in C (``compiled/wair_mpc_replay.c``, clock_gettime around each
    step; built here from the package's sources, ~30 s), and the solver calls alone from Python:
    DAQP on the same QPs and ProxSuite's dense solver (wair's ``ProxQp``, the reference's call);
-   the medians over ``PASSES`` passes of each pass's median and 99th percentile. Then the closed
-   loop's wall time with either engine.
+   the medians over ``PASSES`` passes of each pass's median and 99th percentile; the same with
+   ``qp_solver="daqp"`` (DAQP compiled, warm-started) through Python and in C, and DAQP compiled
+   alone, warm and cold. Then the closed loop's wall time with either engine and solver.
 
 1. The recorded QP sequence: the 1000 QPs of that run (``record_qp=True``), with their exact
    solutions from quadprog (a dual active-set method, exact to rounding on these small
@@ -107,9 +108,9 @@ def recorded_steps(run) -> list:
     ]
 
 
-def scenario_mpc(sc, vlip, engine: str | None) -> Mpc:
-    """The scenario's controller with ``engine`` (None: the default)."""
-    return Mpc.from_config(vlip, dataclasses.replace(sc.mpc(vlip).config, engine=engine))
+def scenario_mpc(sc, vlip, engine: str | None, qp_solver: str = "proxsuite") -> Mpc:
+    """The scenario's controller with ``engine`` (None: the default) and ``qp_solver``."""
+    return Mpc.from_config(vlip, dataclasses.replace(sc.mpc(vlip).config, engine=engine, qp_solver=qp_solver))
 
 
 def wair_steps(run, exact: np.ndarray, qp_form: str = "dense", engine: str | None = None) -> dict:
@@ -167,33 +168,37 @@ def _cmeel_include(folder: str, header: str) -> str:
 
 
 def c_replay(steps, mpc: Mpc, exact: np.ndarray) -> dict:
-    """``wair_mpc_step`` timed in C: compiled/wair_mpc_replay.c built (as C99) with wair_mpc.cpp's
-    object (-O3, as setup.py builds it), fed the settings, models and steps of ``mpc``."""
-    src = Path(mpc_module.__file__).parent / "compiled"
-    inc = [f"-I{src}", f"-I{_cmeel_include('', 'proxsuite/proxqp/dense/dense.hpp')}",
+    """``wair_mpc_step`` timed in C: compiled/wair_mpc_replay.c built (as C99) with the objects of
+    wair_mpc.cpp, wair_daqp.cpp and DAQP's C (-O3, as setup.py builds them), fed the settings, models
+    and steps of ``mpc``."""
+    src, daqp = (
+        Path(mpc_module.__file__).parent / "compiled",
+        Path(__file__).resolve().parents[1] / "third_party/daqp",
+    )
+    inc = [f"-I{src}", f"-I{daqp / 'include'}", f"-I{_cmeel_include('', 'proxsuite/proxqp/dense/dense.hpp')}",
            f"-I{_cmeel_include('eigen3', 'Eigen/Core')}"]  # fmt: skip
+    cc, cxx = shutil.which("gcc") or "cc", shutil.which("g++") or "c++"
+    daqp_flags = [
+        "-O3",
+        "-fwrapv",
+        "-fPIC",
+        "-DNDEBUG",
+        "-fassociative-math",
+        "-fno-signed-zeros",
+        "-fno-trapping-math",
+    ]
     with tempfile.TemporaryDirectory() as tmp:
-        obj, exe, data = Path(tmp, "wair_mpc.o"), Path(tmp, "replay"), Path(tmp, "steps.txt")
+        exe, data, objects = Path(tmp, "replay"), Path(tmp, "steps.txt"), []
         t0 = time.perf_counter()
-        core = [
-            shutil.which("g++") or "c++",
-            "-std=c++17",
-            "-O3",
-            "-DNDEBUG",
-            *inc,
-            "-c",
-            str(src / "wair_mpc.cpp"),
-        ]
-        subprocess.run([*core, "-o", str(obj)], check=True)
+        for source in (src / "wair_mpc.cpp", src / "wair_daqp.cpp", *sorted((daqp / "src").glob("*.c"))):
+            objects.append(str(Path(tmp, f"{source.stem}.o")))
+            cpp = source.suffix == ".cpp"
+            flags = ["-std=c++17", "-O3", "-DNDEBUG"] if cpp else daqp_flags
+            subprocess.run(
+                [cxx if cpp else cc, *flags, *inc, "-c", str(source), "-o", objects[-1]], check=True
+            )
         build_s = time.perf_counter() - t0
-        main = [
-            shutil.which("gcc") or "cc",
-            "-std=c99",
-            "-O2",
-            *inc,
-            str(src / "wair_mpc_replay.c"),
-            str(obj),
-        ]
+        main = [cc, "-std=c99", "-O2", *inc, str(src / "wair_mpc_replay.c"), *objects]
         subprocess.run([*main, "-lstdc++", "-lm", "-o", str(exe)], check=True)
         data.write_text(replay_text(mpc, steps))
         out = subprocess.run(
@@ -234,11 +239,11 @@ def solver_passes(fn, qps, exact: np.ndarray) -> dict:
 
 
 @contextlib.contextmanager
-def engine_of_scenarios(engine: str):
-    """``Scenario.mpc`` building its controller with ``engine`` (the closed loop's)."""
+def engine_of_scenarios(engine: str, qp_solver: str = "proxsuite"):
+    """``Scenario.mpc`` building its controller with ``engine`` and ``qp_solver`` (the closed loop's)."""
     original = Scenario.mpc
     Scenario.mpc = lambda self, vlip: Mpc.from_config(
-        vlip, dataclasses.replace(original(self, vlip).config, engine=engine)
+        vlip, dataclasses.replace(original(self, vlip).config, engine=engine, qp_solver=qp_solver)
     )
     try:
         yield
@@ -252,16 +257,27 @@ def side_by_side(run, qps, exact: np.ndarray, relin: np.ndarray) -> list[str]:
     print("side by side: the reference, the compiled step, DAQP, ProxSuite ...", flush=True)
     ref = mpc_passes(steps, lambda: scenario_mpc(run.scenario, vlip, "python"), exact)
     comp = mpc_passes(steps, lambda: scenario_mpc(run.scenario, vlip, "compiled"), exact)
+    comp_daqp = mpc_passes(steps, lambda: scenario_mpc(run.scenario, vlip, "compiled", "daqp"), exact)
     daqp_ = solver_passes(solver_daqp, qps, exact)
     prox = solver_passes(solver_proxsuite_warm(relin), qps, exact)
     print("the C API step (building the C replay) ...", flush=True)
-    c = c_replay(steps, comp["mpc"], exact)
+    c, c_daqp = c_replay(steps, comp["mpc"], exact), c_replay(steps, comp_daqp["mpc"], exact)
     daqp_median = _summary(daqp_["passes"])[0]
     rows = [
         ('`Mpc.solve`, engine "python" (the reference)', ref),
         ('`Mpc.solve`, engine "compiled" (the default), through Python', comp),
+        ('`Mpc.solve`, engine "compiled", `qp_solver="daqp"`, through Python', comp_daqp),
         ("`wair_mpc_step`, the C API, timed in C", c),
+        ('`wair_mpc_step`, the C API, `qp_solver="daqp"`, timed in C', c_daqp),
         ("DAQP's Python `daqp.solve`, the same QPs (solver call only)", daqp_),
+        (
+            "DAQP compiled (`_mpc.DaqpQp`), warm: g (H at re-linearisation) + solve",
+            solver_passes(daqp_compiled(relin, True), qps, exact),
+        ),
+        (
+            "DAQP compiled (`_mpc.DaqpQp`), cold: the same, working set emptied",
+            solver_passes(daqp_compiled(relin, False), qps, exact),
+        ),
         ("ProxSuite dense from Python (wair's `ProxQp`: update + warm solve + certificate)", prox),
     ]
     lines = [
@@ -295,16 +311,25 @@ def side_by_side(run, qps, exact: np.ndarray, relin: np.ndarray) -> list[str]:
         f"The C replay's build (the one ProxSuite translation unit, -O3) took {c['build_s']:.0f} s here.",
         "",
     ]
+    dm, dp = _summary(comp_daqp["passes"])
+    dc = _summary(c_daqp["passes"])[0]
+    lines += [
+        f'With `qp_solver="daqp"` (the same targets): through Python median {ok(dm, t["median_us"])} '
+        f"({dm:.2f}), p99 {ok(dp, t['p99_us'])} ({dp:.2f}), {dm / daqp_median:.2f}x DAQP's Python solve; "
+        f"C API median {ok(dc, t['c_median_us'])} ({dc:.2f}); {cm / dm:.1f}x faster than ProxSuite's "
+        "compiled step.",
+        "",
+    ]
     print("closed loop with either engine ...", flush=True)
     lines += [
         "| closed loop (`wair.simulate()`, 10 s) | wall time (ms, median of 9) | x real time |",
         "| --- | ---: | ---: |",
     ]
-    for engine in ("python", "compiled"):
-        with engine_of_scenarios(engine):
+    for engine, solver in (("python", "proxsuite"), ("compiled", "proxsuite"), ("compiled", "daqp")):
+        with engine_of_scenarios(engine, solver):
             walls = [simulate().summary["wall_time_s"] for _ in range(PASSES)]
         wall = float(np.median(walls))
-        lines.append(f'| engine "{engine}" | {1e3 * wall:.1f} | {10.0 / wall:.0f} |')
+        lines.append(f'| engine "{engine}", qp_solver "{solver}" | {1e3 * wall:.1f} | {10.0 / wall:.0f} |')
     lines += [
         "",
         f"Target (issue 12): >= {t['realtime']:g}x real time: the loop's own Python per step (the plant, "
@@ -379,6 +404,25 @@ def solver_daqp(k, qp, st):
         qp.H, qp.g, qp.C, st["bu"], st["bl"], st["sense"], primal_tol=1e-9, dual_tol=1e-12
     )
     return x, info["iterations"], flag == 1
+
+
+def daqp_compiled(relin, warm: bool):
+    """DAQP compiled (``_mpc.DaqpQp``, the compiled step's ``qp_solver="daqp"``): the Hessian given
+    again at re-linearisations only; warm from the last working set, or cold (``forget``)."""
+    from wair.control import _mpc
+
+    def fn(k, qp, st):
+        if k == 0:
+            q = st["q"] = _mpc.DaqpQp(len(qp.g), len(qp.g), 1e-9)
+            status, it = q.solve(qp.H, qp.g, qp.C, qp.l, qp.u, qp.lb, qp.ub)
+        else:
+            q = st["q"]
+            if not warm:
+                q.forget()
+            status, it = q.solve(qp.H if relin[k] else None, qp.g, None, None, None, None, None)
+        return q.x(), it, status == "solved"
+
+    return fn
 
 
 def solver_quadprog(k, qp, st):

@@ -18,7 +18,9 @@ import math
 
 import numpy as np
 import pytest
+from scipy.linalg import solve_discrete_are
 
+from wair.control import _mpc
 from wair.control.hrom import HromSettings
 from wair.control.hrom_mpc import HromMpc
 from wair.control.hrom_mpc_config import HromMpcSettings
@@ -209,3 +211,37 @@ def test_closed_loop_log_equal():
             np.testing.assert_allclose(b[seen], a[seen], rtol=0, atol=1e-9, err_msg=name)
         else:
             np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, equal_nan=True, err_msg=name)
+
+
+def test_the_riccati_solve_is_scipys_on_the_climbs_models(climb):
+    """``wair_dare`` (the compiled step's terminal weight) against SciPy's ``solve_discrete_are`` (the
+    reference's) on the last step's model of every 10th step of the climb: relative 1e-9 of |P|
+    (measured: 2e-14 at worst, 10 doublings)."""
+    loop, steps = climb
+    ref = _twin(loop)
+    pred = ref.prediction
+    for x, _, stances, feet, res in steps[::10]:
+        ref._last = res.plan[0]
+        f, g, _ = ref.models(x, stances, feet)[-1]
+        expected = solve_discrete_are(f, g, pred.q_stage, np.diag(pred.r_step))
+        p, doublings = _mpc.dare(f, g, pred.q_stage, pred.r_step)
+        scale = np.abs(expected).max()
+        np.testing.assert_allclose(p, 0.5 * (expected + expected.T), rtol=0, atol=1e-9 * scale)
+        assert (p == p.T).all() and doublings <= 20
+
+
+def test_the_riccati_solve_fails_where_scipys_does():
+    """No stabilising solution: an unstable mode no input reaches (SciPy raises), and a non-finite
+    model; the step then takes the stage weight (``PredictionQp.terminal_weight``'s rule)."""
+    f, g, q, r = 1.5 * np.eye(2), np.array([[1.0], [0.0]]), np.eye(2), np.ones(1)
+    with pytest.raises(np.linalg.LinAlgError):
+        solve_discrete_are(f, g, q, np.diag(r))
+    assert _mpc.dare(f, g, q, r) is None
+    assert _mpc.dare(np.full((2, 2), np.nan), g, q, r) is None
+    p, _ = _mpc.dare(
+        np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [0.1]]), q, r
+    )  # a double integrator
+    expected = solve_discrete_are(np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [0.1]]), q, np.eye(1))
+    np.testing.assert_allclose(p, expected, rtol=1e-12)
+    with pytest.raises(ValueError, match="dare"):
+        _mpc.dare(f, g.T, q, r)

@@ -22,6 +22,17 @@ from wair.sim.scenario import Scenario
 
 FORCE_TOL = 1e-9  # N: the two engines agree to rounding
 COMPILED = Path(mpc_module.__file__).parent / "compiled"
+DAQP = Path(__file__).resolve().parents[1] / "third_party" / "daqp"  # DAQP's C (wair_daqp.cpp's solver)
+# As setup.py builds it (-fwrapv, Python's, changes what -fassociative-math vectorises: 1 ulp of u, measured)
+DAQP_FLAGS = [
+    "-O3",
+    "-fwrapv",
+    "-fPIC",
+    "-DNDEBUG",
+    "-fassociative-math",
+    "-fno-signed-zeros",
+    "-fno-trapping-math",
+]
 
 
 @pytest.fixture(scope="module")
@@ -257,8 +268,9 @@ def _cmeel_include(folder: str, header: str) -> str:
 
 @pytest.fixture(scope="session")
 def replay(request) -> Path:
-    """compiled/wair_mpc_replay.c compiled as C99 (strict) and linked with wair_mpc.cpp's object,
-    cached by the hash of the sources (the ProxSuite translation unit takes ~20-40 s to build)."""
+    """compiled/wair_mpc_replay.c compiled as C99 (strict) and linked with the objects of wair_mpc.cpp,
+    wair_daqp.cpp and DAQP's C, cached by the hash of the sources (the ProxSuite translation unit takes
+    ~20-40 s to build)."""
     cc, cxx = shutil.which("gcc") or shutil.which("cc"), shutil.which("g++") or shutil.which("c++")
     if not (cc and cxx):
         pytest.skip("no C and C++ compiler")
@@ -266,21 +278,24 @@ def replay(request) -> Path:
         _cmeel_include("", "proxsuite/proxqp/dense/dense.hpp"),
         _cmeel_include("eigen3", "Eigen/Core"),
     ]
-    sources = [COMPILED / f for f in ("wair_mpc.h", "wair_mpc.cpp", "wair_mpc_replay.c")]
-    key = hashlib.sha256(b"".join(p.read_bytes() for p in sources) + repr(includes).encode()).hexdigest()
+    daqp = sorted((DAQP / "src").glob("*.c"))
+    sources = [COMPILED / f for f in ("wair_mpc.h", "wair_mpc.cpp", "wair_daqp.cpp", "wair_mpc_replay.c")]
+    text = b"".join(p.read_bytes() for p in [*sources, *daqp]) + repr((includes, DAQP_FLAGS)).encode()
+    key = hashlib.sha256(text).hexdigest()
     folder = request.config.cache.mkdir(f"wair_mpc_{key[:16]}")
     exe = folder / "wair_mpc_replay"
     if not exe.exists():
-        obj = folder / "wair_mpc.o"
-        inc = [f"-I{COMPILED}", *(f"-I{i}" for i in includes)]
-        cxx_flags = ["-std=c++17", "-O3", "-DNDEBUG"]
-        subprocess.run(
-            [cxx, *cxx_flags, *inc, "-c", str(COMPILED / "wair_mpc.cpp"), "-o", str(obj)], check=True
-        )
+        inc = [f"-I{COMPILED}", f"-I{DAQP / 'include'}", *(f"-I{i}" for i in includes)]
+        objects = []
+        for source in (COMPILED / "wair_mpc.cpp", COMPILED / "wair_daqp.cpp", *daqp):
+            objects.append(str(folder / f"{source.stem}.o"))
+            flags = ["-std=c++17", "-O3", "-DNDEBUG"] if source.suffix == ".cpp" else DAQP_FLAGS
+            subprocess.run([cxx if source.suffix == ".cpp" else cc, *flags, *inc, "-c", str(source), "-o",
+                            objects[-1]], check=True)  # fmt: skip
         c_flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror", f"-I{COMPILED}"]
         main = str(COMPILED / "wair_mpc_replay.c")
         out = str(exe) + ".partial"
-        subprocess.run([cc, *c_flags, main, str(obj), "-lstdc++", "-lm", "-o", out], check=True)
+        subprocess.run([cc, *c_flags, main, *objects, "-lstdc++", "-lm", "-o", out], check=True)
         Path(out).rename(exe)
     return exe
 

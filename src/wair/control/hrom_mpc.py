@@ -40,12 +40,14 @@ the reference along the slope at the VLIP's height, the attitude error to the po
 weighted by the discrete Riccati cost-to-go (``terminal``).
 
 Solver: ProxSuite through ``CompiledQp`` (compiled; warm-started, certified, exact DAQP rescue),
-built once. Engines (``HromMpcSettings.engine``): "python", the reference, the step below in Python
-and NumPy; "compiled" (dense only), the whole step in C++ (``compiled/wair_hrom_mpc.h``: the
-generated linearisation, the ZOH of ``zoh.c``, the condensing, the checks and the fallbacks, the same
-QP code), asking Python only for what it cannot do itself: a stance pair's terminal weight, once
-(SciPy's Riccati solve), and the DAQP rescue. The two agree within the QP's tolerance (the same
-statuses and fallbacks; u within 1e-9 N at a tight ``eps_abs``: ``HromMpcSettings``' docstring).
+built once; or, with the compiled engine, ``HromMpcSettings.qp_solver`` "daqp": DAQP compiled,
+exact, warm-started from the last step's working set. Engines (``HromMpcSettings.engine``):
+"python", the reference, the step below in Python and NumPy; "compiled" (dense only), the whole
+step in C++ (``compiled/wair_hrom_mpc.h``: the generated linearisation, the ZOH of ``zoh.c``, the
+condensing, the checks and the fallbacks, the same QP code), asking Python only for the DAQP rescue
+(the terminal weights by its own Riccati solve, ``wair_dare``, where the reference calls SciPy's).
+The two agree within the QP's tolerance (the same statuses and fallbacks; u within 1e-9 N at a
+tight ``eps_abs``: ``HromMpcSettings``' docstring).
 "dense" (the default, measured faster): the condensed QP (the states eliminated: 18 variables
 per input block, box bounds); "sparse": the states kept with the dynamics as equalities. A step
 without an admissible solution falls back to the last plan's next input ("plan"), else holds the
@@ -69,7 +71,7 @@ from ..geometry import slope_rotation
 from ..kernels import zoh_series
 from . import _mpc
 from .fans import FanCone
-from .hrom_mpc_config import HromMpcSettings
+from .hrom_mpc_config import QP_SOLVERS, HromMpcSettings
 from .hrom_mpc_qp import N_STEP, InputLimits, PredictionQp, blocks
 from .qp import SOLVED, QpData, solve_exact
 
@@ -267,19 +269,21 @@ class HromMpc:
 class _Compiled:
     """The step in C++ (``engine="compiled"``: ``wair.control._mpc.HromStep`` over
     ``compiled/wair_hrom_mpc.h``), built from ``mpc``'s data; here, only what the step asks for: the
-    arguments converted when they are not float64 arrays and a list of pairs, a stance pair's
-    terminal weight (``PredictionQp.terminal_weight`` of the model the step gives) and the exact
-    rescue (DAQP, ``wair.control.qp.solve_exact``)."""
+    arguments converted when they are not float64 arrays and a list of pairs, and the exact rescue
+    (DAQP, ``wair.control.qp.solve_exact``). The terminal weights are the step's own (``wair_dare``,
+    what a C controller gets): they equal SciPy's of the reference to ~1e-13 relative, far inside
+    the QP's tolerance (tests/test_hrom_mpc_compiled.py)."""
 
     def __init__(self, mpc: HromMpc) -> None:
         s, p, pred = mpc.settings, mpc.model.params, mpc.prediction
         lim = pred.limits
-        self._prediction, self._eps, self._n = pred, s.eps_abs, mpc.horizon
+        self._eps, self._n = s.eps_abs, mpc.horizon
         self.core = _mpc.HromStep(
             mpc.model.emitter, mpc._par, mpc.horizon, mpc.dt, mpc.blocks, mpc.r_ws, pred.q_stage,
             pred.r_step, pred.w_step, lim.step_rows, lim.step_lo, lim.step_hi, *mpc.pitch_range,
             s.roll_bound, COS_PITCH_MIN, s.foot_force_min, p.thruster_deflection, p.thruster_max_thrust,
             CHECK_TOL, ("lqr", "stage").index(s.terminal), s.rescue, *pred.qp_settings.compiled(),
+            QP_SOLVERS.index(s.qp_solver), s.eps_abs,
         )  # fmt: skip
 
     def step(self, x, refs, stances, feet) -> tuple:
@@ -289,10 +293,6 @@ class _Compiled:
             return out
         if out is None:  # not in the form the core reads: checked and converted here
             x, refs, feet, stances = self._converted(x, refs, feet, stances)
-            out = self.core.step(x, refs, stances, feet)
-        if out == _mpc.NEED_TERMINAL:
-            a, b, f, g = self.core.terminal_request()
-            self.core.set_terminal(a, b, self._prediction.terminal_weight((a, b), (f, g, None)))
             out = self.core.step(x, refs, stances, feet)
         if out == _mpc.NEED_RESCUE:
             h, g, c, lo, hi, lb, ub = self.core.qp()

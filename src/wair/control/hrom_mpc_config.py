@@ -37,6 +37,12 @@ Why these defaults (measured on the paper's climb, 40 deg, mu 0.5, README "The H
   1e-14 relative (NumPy's and Eigen's sums round differently), so their answers differ within the
   QP's tolerance: u within 8e-8 N at ``eps_abs`` 1e-8, within 1e-11 N at 1e-11, with the same
   statuses and fallbacks (tests/test_hrom_mpc_compiled.py).
+- ``qp_solver`` "proxsuite": the compiled step's QP by ProxSuite (certified, with the DAQP rescue);
+  "daqp": by DAQP in C (``third_party/daqp``), exact, warm-started from the last step's working set,
+  with ``eps_abs`` its primal tolerance and no rescue (it is the exact method): on the climb's
+  recorded steps its step is 2.1 times faster at the median, 7.6 times at p99 (its QP 4.1 times,
+  median; one run on a loaded machine, ``benchmarks/results/hrom_mpc.md``), its u the exact
+  optimum where ProxSuite's is within eps_abs (1.3e-7 N apart at worst, tests/test_daqp_compiled.py).
 """
 
 from __future__ import annotations
@@ -49,6 +55,7 @@ from ..params import FORCE_MAX, real_number
 QP_FORMS = ("dense", "sparse")
 TERMINALS = ("lqr", "stage")
 ENGINES = ("compiled", "python")
+QP_SOLVERS = ("proxsuite", "daqp")
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,7 @@ class HromMpcSettings:
     max_iter: int = 200
     rescue: bool = True  # the exact active-set solve (DAQP) after two failed ProxSuite solves
     engine: str | None = None  # "compiled" or "python"; None: the default (module docstring)
+    qp_solver: str = "proxsuite"  # or "daqp" (compiled engine only; module docstring)
 
     def __post_init__(self) -> None:
         for name in ("q_position", "q_attitude", "q_velocity", "q_rate"):
@@ -114,6 +122,12 @@ class HromMpcSettings:
         if engine == "compiled" and self.qp_form != "dense":
             raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
         object.__setattr__(self, "engine", engine)
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"qp_solver: expected one of {QP_SOLVERS}, got {self.qp_solver!r}")
+        if self.qp_solver == "daqp" and engine != "compiled":
+            raise ValueError(
+                "qp_solver: 'daqp' is the compiled engine's; engine='python' solves with ProxSuite"
+            )
         real_number("eps_abs", self.eps_abs, lambda v: 0 < v <= 1e-3, "a tolerance in (0, 1e-3]")
         if not (
             isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1

@@ -19,6 +19,7 @@ from .qp import QpSettings
 
 QP_FORMS = ("dense", "sparse")
 ENGINES = ("compiled", "python")  # the step in C++ (the dense form's default), or the Python reference
+QP_SOLVERS = ("proxsuite", "daqp")  # the compiled step's QP solver: ProxSuite (the default) or DAQP in C
 LINEARISE_ABOUT = ("cop", "state")
 # Up to this horizon ProxSuite gets the one-step settings (_PROXIMAL); beyond, its defaults.
 SMALL_HORIZON = 10
@@ -55,8 +56,11 @@ class MpcConfig:
     ``solver_settings`` concern ProxSuite; ``active_set_rescue`` the exact rescue of its
     failures; ``eps_abs`` both solvers' tolerance. ``engine``: "compiled" (the step in C++,
     the dense form only) or "python" (the reference); None is "compiled" for the dense form and
-    "python" for the sparse one. Fields are normalised (int, float, a read-only mapping, the
-    engine's name) and ``keywords()`` gives them back for ``Mpc(vlip, **keywords)``.
+    "python" for the sparse one. ``qp_solver`` (compiled engine): "proxsuite", or "daqp" (DAQP in
+    C, exact, warm-started from the last step's working set; ``eps_abs`` its primal tolerance;
+    no rescue, ``active_set_rescue`` concerns ProxSuite). Fields are normalised (int, float, a
+    read-only mapping, the engine's name) and ``keywords()`` gives them back for
+    ``Mpc(vlip, **keywords)``.
     """
 
     horizon: int = 5
@@ -81,6 +85,7 @@ class MpcConfig:
     solver_settings: Mapping[str, object] | None = None
     active_set_rescue: bool = True
     engine: str | None = None
+    qp_solver: str = "proxsuite"
 
     def __post_init__(self) -> None:
         _check_int(self, "horizon", 1, MAX_HORIZON)
@@ -109,6 +114,12 @@ class MpcConfig:
         if engine == "compiled" and self.qp_form != "dense":
             raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
         object.__setattr__(self, "engine", engine)
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"qp_solver: expected one of {QP_SOLVERS}, got {self.qp_solver!r}")
+        if self.qp_solver == "daqp" and engine != "compiled":
+            raise ValueError(
+                "qp_solver: 'daqp' is the compiled engine's; engine='python' solves with ProxSuite"
+            )
         if engine == "compiled":
             qp_settings.compiled()  # checks the values the compiled solver's settings take
 
@@ -133,7 +144,7 @@ class MpcConfig:
         return (
             self.horizon, self.mu, self.lambda_min, self.lambda_x_max, self.lambda_y_max, self.check_tol,
             about, self.relinearise_dlambda, self.relinearise_dx, self.lambda_grid, self.active_set_rescue,
-            *policy, settings,
+            *policy, QP_SOLVERS.index(self.qp_solver), self.eps_abs, settings,
         )  # fmt: skip
 
     def __hash__(self) -> int:

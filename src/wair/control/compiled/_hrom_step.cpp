@@ -4,16 +4,19 @@
  * HromStep(emitter, params, horizon, dt, blocks, r_ws, q_stage, r_step, w_step, rows, lo, hi,
  *          pitch_min, pitch_max, roll_bound, cos_pitch_min, foot_force_min, fan_deflection,
  *          fan_t_max, check_tol, terminal, rescue, cold_guess, max_iter, warm_max_iter,
- *          certificate_tol, settings): one wair_hrom_mpc handle (wair_hrom_mpc_config's fields;
+ *          certificate_tol, settings, qp_solver, daqp_primal_tol): one wair_hrom_mpc handle
+ * (wair_hrom_mpc_config's fields;
  * `emitter` "sympy" or "casadi" names the generated linearisation, linked here; arrays as float64
  * of the config's sizes; `settings` a sequence of (ProxSuite name, number)).
  *
  * step(x, refs, stances, feet) returns (u (24,), plan (horizon, 18), predicted (horizon, 12),
  * status, fallback, iterations) with new float64 arrays and the names of wair.control; or, for a
- * request, the int WAIR_NEED_TERMINAL (see terminal_request()) or WAIR_NEED_RESCUE (see qp(),
- * resume()); or None if an argument is not in the form read here (x a C-contiguous float64 array
+ * request, the int WAIR_NEED_RESCUE (see qp(), resume()); or None if an argument is not in the form read here (x a C-contiguous float64 array
  * of shape (12,), refs and feet of shape (horizon, 12), stances a list of horizon pairs of legs
  * 0..3): the caller checks and converts, and steps again.
+ *
+ * dare(F, G, Q, r): the module's function over wair_dare (the terminal weight's Riccati equation):
+ * (P, doublings), or None where the equation has no accepted solution.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -85,7 +88,7 @@ PyObject *name(const char *text) { return PyUnicode_InternFromString(text); }
 
 // The answer of a step or resume that returned `status` into `plan` and `predicted` (stolen).
 PyObject *answer(HromStep *self, int status, PyObject *plan, PyObject *predicted) {
-    if (status == WAIR_NEED_TERMINAL || status == WAIR_NEED_RESCUE) {
+    if (status == WAIR_NEED_RESCUE) {
         Py_DECREF(plan);
         Py_DECREF(predicted);
         return PyLong_FromLong(status);
@@ -162,38 +165,42 @@ PyObject *copy_of(const double *src, npy_intp rows, npy_intp cols) {
     return out;
 }
 
-// terminal_request(): (a, b, F, G) of the last WAIR_NEED_TERMINAL: the stance pair and copies of
-// the last step's model F (12, 12), G (12, 18).
-PyObject *HromStep_terminal_request(HromStep *self, PyObject *) {
-    const double *f, *g;
-    if (wair_hrom_mpc_terminal_model(self->mpc, &f, &g) != 0) {
-        PyErr_SetString(PyExc_RuntimeError, "terminal_request: no terminal weight was asked for");
+// dare(F, G, Q, r): (P, doublings) of wair_dare, or None where it fails; ValueError on bad shapes.
+PyObject *dare(PyObject *, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "dare(F, G, Q, r): expected 4 arguments");
         return nullptr;
     }
-    return Py_BuildValue("(iiNN)", self->last.terminal_stance[0], self->last.terminal_stance[1],
-                         copy_of(f, WAIR_HROM_NX, WAIR_HROM_NX), copy_of(g, WAIR_HROM_NX, WAIR_HROM_NV));
-}
-
-// set_terminal(a, b, weight): the terminal weight (12, 12) of the stance pair (a, b).
-PyObject *HromStep_set_terminal(HromStep *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 3) {
-        PyErr_SetString(PyExc_TypeError, "set_terminal(a, b, weight): expected 3 arguments");
-        return nullptr;
+    PyArrayObject *parts[4] = {nullptr, nullptr, nullptr, nullptr};
+    const int dims[4] = {2, 2, 2, 1};
+    PyObject *out = nullptr;
+    bool read = true;
+    for (int i = 0; i < 4 && read; i++) {
+        parts[i] = reinterpret_cast<PyArrayObject *>(
+            PyArray_FROMANY(args[i], NPY_DOUBLE, dims[i], dims[i], NPY_ARRAY_IN_ARRAY));
+        read = parts[i] != nullptr;
     }
-    long a = PyLong_AsLong(args[0]), b = PyLong_AsLong(args[1]);
-    if (PyErr_Occurred()) return nullptr;
-    PyArrayObject *p = reinterpret_cast<PyArrayObject *>(PyArray_FROMANY(args[2], NPY_DOUBLE, 2, 2, NPY_ARRAY_IN_ARRAY));
-    if (!p) return nullptr;
-    bool shaped = PyArray_DIM(p, 0) == WAIR_HROM_NX && PyArray_DIM(p, 1) == WAIR_HROM_NX;
-    int rc = shaped ? wair_hrom_mpc_set_terminal(self->mpc, static_cast<int>(a), static_cast<int>(b),
-                                                 static_cast<const double *>(PyArray_DATA(p)))
-                    : -1;
-    Py_DECREF(p);
-    if (rc != 0) {
-        PyErr_SetString(PyExc_ValueError, "set_terminal: expected legs a, b in 0..3 and a (12, 12) weight");
-        return nullptr;
+    if (read) {
+        const npy_intp n = PyArray_DIM(parts[0], 0), m = PyArray_DIM(parts[1], 1);
+        const bool shaped = n >= 1 && m >= 1 && n < 10000 && m < 10000 && PyArray_DIM(parts[0], 1) == n &&
+                            PyArray_DIM(parts[1], 0) == n && PyArray_DIM(parts[2], 0) == n &&
+                            PyArray_DIM(parts[2], 1) == n && PyArray_DIM(parts[3], 0) == m;
+        if (!shaped) {
+            PyErr_SetString(PyExc_ValueError, "dare: expected F (n, n), G (n, m), Q (n, n), r (m,)");
+        } else if ((out = new_array(n, n))) {
+            int doublings = 0;
+            const double *d[4];
+            for (int i = 0; i < 4; i++) d[i] = static_cast<const double *>(PyArray_DATA(parts[i]));
+            if (wair_dare(static_cast<int>(n), static_cast<int>(m), d[0], d[1], d[2], d[3], data_of(out), &doublings) == 0) {
+                out = Py_BuildValue("(Ni)", out, doublings);
+            } else {
+                Py_DECREF(out);
+                out = Py_NewRef(Py_None);
+            }
+        }
     }
-    Py_RETURN_NONE;
+    for (auto *part : parts) Py_XDECREF(part);
+    return out;
 }
 
 PyObject *HromStep_reset(HromStep *self, PyObject *) {
@@ -226,11 +233,11 @@ PyObject *HromStep_new(PyTypeObject *type, PyObject *args, PyObject *) {
     const char *emitter;
     PyObject *params, *blocks, *r_ws, *q, *r_step, *w_step, *rows, *lo, *hi, *settings;
     int rescue;
-    if (!PyArg_ParseTuple(args, "sOidOOOOOOOOddddddddipilldO", &emitter, &params, &c.horizon, &c.dt, &blocks, &r_ws,
-                          &q, &r_step, &w_step, &rows, &lo, &hi, &c.pitch_min, &c.pitch_max, &c.roll_bound,
+    if (!PyArg_ParseTuple(args, "sOidOOOOOOOOddddddddipilldOid", &emitter, &params, &c.horizon, &c.dt, &blocks,
+                          &r_ws, &q, &r_step, &w_step, &rows, &lo, &hi, &c.pitch_min, &c.pitch_max, &c.roll_bound,
                           &c.cos_pitch_min, &c.foot_force_min, &c.fan_deflection, &c.fan_t_max, &c.check_tol,
                           &c.terminal, &rescue, &c.policy.cold_guess, &c.policy.max_iter, &c.policy.warm_max_iter,
-                          &c.policy.certificate_tol, &settings))
+                          &c.policy.certificate_tol, &settings, &c.qp_solver, &c.daqp_primal_tol))
         return nullptr;
     c.rescue = rescue;
     std::string which(emitter);
@@ -298,13 +305,15 @@ void HromStep_dealloc(HromStep *self) {
 PyMethodDef HromStep_methods[] = {
     {"step", FASTCALL(HromStep_step), "step(x, refs, stances, feet): one MPC step (module docstring)."},
     {"resume", FASTCALL(HromStep_resume), "resume(status, w, iterations): finish a step with its rescue."},
-    {"terminal_request", NOARGS(HromStep_terminal_request), "terminal_request(): (a, b, F, G) asked for."},
-    {"set_terminal", FASTCALL(HromStep_set_terminal), "set_terminal(a, b, weight): a stance pair's terminal weight."},
     {"reset", NOARGS(HromStep_reset), "reset(): forget the warm start, the terminal weights, the plan."},
     {"qp", NOARGS(HromStep_qp), "qp(): copies (H, g, C, l, u, l_box, u_box) of the last QP, or None."},
     {nullptr, nullptr, 0, nullptr}};
 
 PyTypeObject HromStepType = {PyVarObject_HEAD_INIT(nullptr, 0)};
+
+PyMethodDef functions[] = {
+    {"dare", FASTCALL(dare), "dare(F, G, Q, r): (P, doublings) of the discrete Riccati equation, or None."},
+    {nullptr, nullptr, 0, nullptr}};
 
 }  // namespace
 
@@ -319,5 +328,5 @@ int wair_add_hrom_step(PyObject *module) {
     if (PyType_Ready(&HromStepType) < 0) return -1;
     Py_INCREF(&HromStepType);
     if (PyModule_AddObject(module, "HromStep", reinterpret_cast<PyObject *>(&HromStepType)) < 0) return -1;
-    return PyModule_AddIntConstant(module, "NEED_TERMINAL", WAIR_NEED_TERMINAL);
+    return PyModule_AddFunctions(module, functions);
 }

@@ -6,7 +6,7 @@
  *
  * VlipStep(horizon, mu, lambda_min, lambda_x_max, lambda_y_max, check_tol, linearise_about,
  *          relinearise_dlambda, relinearise_dx, lambda_grid, rescue, cold_guess, max_iter,
- *          warm_max_iter, certificate_tol, settings) is one wair_mpc handle (wair_mpc_config's
+ *          warm_max_iter, certificate_tol, qp_solver, daqp_primal_tol, settings) is one wair_mpc handle (wair_mpc_config's
  * fields, in order; `settings` a sequence of (ProxSuite name, number)). Its step(x0, x_ref,
  * x_cop) returns (u0, status, iterations, plan, fallback, relinearised) with u0 (2,) and plan
  * (horizon, 2) new float64 arrays and status and fallback the names of wair.control; or, for a
@@ -15,7 +15,8 @@
  * (horizon, 2), x_cop a float): the caller checks and converts it, and steps again.
  *
  * DenseQp (below) is one wair_qp: the generic dense QP with the same solver policy
- * (wair.control.qp.CompiledQp). HromStep (_hrom_step.cpp) is the HROM MPC's step (wair_hrom_mpc.h).
+ * (wair.control.qp.CompiledQp). HromStep (_hrom_step.cpp) is the HROM MPC's step (wair_hrom_mpc.h);
+ * DaqpQp (_daqp_qp.cpp) the dense QP by DAQP, warm-started (wair_daqp).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -29,6 +30,7 @@
 #include "wair_mpc.h"
 
 int wair_add_hrom_step(PyObject *module);  // _hrom_step.cpp: the HROM MPC's HromStep
+int wair_add_daqp_qp(PyObject *module);    // _daqp_qp.cpp: DaqpQp, DAQP compiled (wair_daqp)
 
 namespace {
 
@@ -248,10 +250,11 @@ PyObject *VlipStep_new(PyTypeObject *type, PyObject *args, PyObject *kwargs) {
     wair_mpc_config c;
     int rescue;
     PyObject *settings;
-    if (!PyArg_ParseTuple(args, "idddddidddpilldO", &c.horizon, &c.mu, &c.lambda_min, &c.lambda_x_max,
+    if (!PyArg_ParseTuple(args, "idddddidddpilldidO", &c.horizon, &c.mu, &c.lambda_min, &c.lambda_x_max,
                           &c.lambda_y_max, &c.check_tol, &c.linearise_about, &c.relinearise_dlambda,
                           &c.relinearise_dx, &c.lambda_grid, &rescue, &c.policy.cold_guess, &c.policy.max_iter,
-                          &c.policy.warm_max_iter, &c.policy.certificate_tol, &settings))
+                          &c.policy.warm_max_iter, &c.policy.certificate_tol, &c.qp_solver, &c.daqp_primal_tol,
+                          &settings))
         return nullptr;
     c.rescue = rescue;
     VlipStep *self = reinterpret_cast<VlipStep *>(type->tp_alloc(type, 0));
@@ -481,7 +484,8 @@ PyMODINIT_FUNC PyInit__mpc(void) {
     if (PyModule_AddObject(m, "VlipStep", reinterpret_cast<PyObject *>(&VlipStepType)) < 0 ||
         PyModule_AddObject(m, "DenseQp", reinterpret_cast<PyObject *>(&DenseQpType)) < 0 ||
         PyModule_AddIntConstant(m, "NEED_MODEL", WAIR_NEED_MODEL) < 0 ||
-        PyModule_AddIntConstant(m, "NEED_RESCUE", WAIR_NEED_RESCUE) < 0 || wair_add_hrom_step(m) < 0) {
+        PyModule_AddIntConstant(m, "NEED_RESCUE", WAIR_NEED_RESCUE) < 0 || wair_add_hrom_step(m) < 0 ||
+        wair_add_daqp_qp(m) < 0) {
         Py_DECREF(m);
         return nullptr;
     }

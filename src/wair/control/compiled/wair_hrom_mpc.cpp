@@ -3,7 +3,7 @@
  * discretisation is src/wair/kernels/zoh.c's wair_zoh_series, the linearisation the generated C.
  * What each part does, and why, is the Python reference's, mirrored operation for operation:
  *
- *   wair_hrom_mpc::run      HromMpc._step (checks, models, condensing, terminal weight, solve)
+ *   wair_hrom_mpc::run      HromMpc._step (checks, models, condensing, terminal weight: wair_dare.cpp, solve)
  *   step_models, condense   HromMpc.models / step_model, PredictionQp.condense
  *   build_qp                PredictionQp.solve (dense form) and state_bounds
  *   accept                  HromMpc._step after the solve (InputLimits.admissible, the plan)
@@ -73,6 +73,7 @@ bool valid(const wair_hrom_mpc_config &c) {
     ok = ok && c.params && c.n_params >= 0 && (c.terminal == WAIR_TERMINAL_LQR || c.terminal == WAIR_TERMINAL_STAGE);
     ok = ok && c.n_settings >= 0 && (c.n_settings == 0 || (c.setting_names && c.setting_values));
     ok = ok && c.check_tol >= 0 && c.policy.max_iter >= 1 && c.policy.certificate_tol >= 0;
+    ok = ok && (c.qp_solver == WAIR_QP_PROXSUITE || (c.qp_solver == WAIR_QP_DAQP && c.daqp_primal_tol > 0));
     if (!ok) return false;
     long total = 0;
     for (int i = 0; i < c.n_blocks; i++) {
@@ -139,11 +140,16 @@ struct wair_hrom_mpc {
         reset();
     }
 
-    ~wair_hrom_mpc() { wair_qp_free(qp); }
+    ~wair_hrom_mpc() {
+        wair_qp_free(qp);
+        wair_daqp_free(daqp);
+    }
 
     void reset() {
         wair_qp_free(qp);
         qp = nullptr;
+        wair_daqp_free(daqp);
+        daqp = nullptr;
         has_qp_data = false;
         std::memset(terminal_known, 0, sizeof terminal_known);
         has_plan = false;
@@ -151,7 +157,6 @@ struct wair_hrom_mpc {
         last.setZero();
         last[2] = last[5] = cfg.foot_force_min;
         awaiting = false;
-        pending = -1;
     }
 
     // E (24 x 18): u = E v for the step variables v of the stance pair (a, b) (HromMpc.selection).
@@ -171,7 +176,7 @@ struct wair_hrom_mpc {
         out->iterations = 0;
         out->fallback = WAIR_FALLBACK_NONE;
         int status = run(x, refs, stances, feet, out);
-        if (status == WAIR_NEED_TERMINAL || status == WAIR_NEED_RESCUE) {
+        if (status == WAIR_NEED_RESCUE) {
             out->status = status;
             return status;
         }
@@ -200,15 +205,23 @@ struct wair_hrom_mpc {
         const StepModel &end = models[model_of[n - 1]];
         const MatX *terminal = &q_stage;
         if (cfg.terminal == WAIR_TERMINAL_LQR) {
-            if (!terminal_known[end.a][end.b]) {
-                pending = model_of[n - 1];
-                out->terminal_stance[0] = end.a;
-                out->terminal_stance[1] = end.b;
-                return WAIR_NEED_TERMINAL;
-            }
-            terminal = &terminal_weight[end.a][end.b];
+            MatX &p = terminal_weight[end.a][end.b];
+            if (!terminal_known[end.a][end.b] &&
+                wair_dare(NX, NV, end.f.data(), end.g.data(), q_stage.data(), cfg.r_step, p.data(), nullptr) != 0)
+                p = q_stage;  // PredictionQp.terminal_weight: the stage weight where the equation fails
+            terminal_known[end.a][end.b] = true;
+            terminal = &p;
         }
-        if (!build_qp(x0, refs, *terminal)) return WAIR_UNKNOWN;
+        build_qp(x0, refs, *terminal);
+        if (cfg.qp_solver == WAIR_QP_DAQP) {
+            if (!daqp && !(daqp = wair_daqp_create(nv, n_in, cfg.daqp_primal_tol))) return WAIR_UNKNOWN;
+            int status = wair_daqp_solve(daqp, h.data(), g.data(), c_rows.data(), l_rows.data(), u_rows.data(),
+                                         box_lo.data(), box_hi.data());
+            w = Eigen::Map<const Vec>(wair_daqp_x(daqp), nv);
+            out->iterations = wair_daqp_iterations(daqp);
+            return accept(status, false, out);
+        }
+        if (!solve_proxsuite()) return WAIR_UNKNOWN;
         int status = wair_qp_solve(qp);
         w = Eigen::Map<const Vec>(wair_qp_x(qp), nv);
         out->iterations = wair_qp_iterations(qp);
@@ -272,8 +285,8 @@ struct wair_hrom_mpc {
         }
     }
 
-    // PredictionQp.solve (dense) and state_bounds: the QP's data, and its build or update.
-    bool build_qp(const double *x0, const double *refs, const MatX &terminal) {
+    // PredictionQp.solve (dense) and state_bounds: the QP's data.
+    void build_qp(const double *x0, const double *refs, const MatX &terminal) {
         for (int k = 0; k < n; k++) {
             const MatX &q = k == n - 1 ? terminal : q_stage;
             wg.middleRows(NX * k, NX).noalias() = q * gamma.middleRows(NX * k, NX);
@@ -295,6 +308,10 @@ struct wair_hrom_mpc {
             u_rows[top + 2 * k + 1] = pitch_hi - z[NX * k + 4];
         }
         has_qp_data = true;
+    }
+
+    // ProxSuite's QP of build_qp's data, built at the first step, updated after.
+    bool solve_proxsuite() {
         if (!qp) {
             qp = wair_qp_create(nv, 0, n_in, 1, &cfg.policy, name_ptrs.data(), setting_values.data(),
                                 static_cast<int>(setting_values.size()));
@@ -399,7 +416,6 @@ struct wair_hrom_mpc {
     bool terminal_known[WAIR_HROM_LEGS][WAIR_HROM_LEGS];
     std::vector<StepModel> models;  // this step's distinct models
     std::vector<int> model_of;      // step -> its model
-    int pending = -1;               // the model whose terminal weight was asked for
     RowMat gamma, wg, c_rows, h;
     Vec z, we, g, w, l_rows, u_rows, box_lo, box_hi, r_diag, w_lin;
     Vec plan, last_plan, predicted;  // this step's plan (N x 18) and prediction; the last success's plan
@@ -407,7 +423,8 @@ struct wair_hrom_mpc {
     bool has_plan = false, has_qp_data = false, awaiting = false;
     int plan_age = 0, await_iterations = 0;
     int stance0[2] = {0, 1};
-    wair_qp *qp = nullptr;
+    wair_qp *qp = nullptr;      // qp_solver WAIR_QP_PROXSUITE
+    wair_daqp *daqp = nullptr;  // qp_solver WAIR_QP_DAQP
 };
 
 // ------------------------------------------------------------------------------------- C API
@@ -428,20 +445,6 @@ void wair_hrom_mpc_free(wair_hrom_mpc *mpc) { delete mpc; }
 
 void wair_hrom_mpc_reset(wair_hrom_mpc *mpc) {
     if (mpc) mpc->reset();
-}
-
-int wair_hrom_mpc_set_terminal(wair_hrom_mpc *mpc, int a, int b, const double *weight) {
-    if (!mpc || !weight || a < 0 || b < 0 || a >= WAIR_HROM_LEGS || b >= WAIR_HROM_LEGS) return -1;
-    mpc->terminal_weight[a][b] = Eigen::Map<const MatX>(weight);
-    mpc->terminal_known[a][b] = true;
-    return 0;
-}
-
-int wair_hrom_mpc_terminal_model(const wair_hrom_mpc *mpc, const double **f, const double **g) {
-    if (!mpc || !f || !g || mpc->pending < 0) return -1;
-    *f = mpc->models[mpc->pending].f.data();
-    *g = mpc->models[mpc->pending].g.data();
-    return 0;
 }
 
 int wair_hrom_mpc_step(wair_hrom_mpc *mpc, const double *x, const double *refs, const int *stances,

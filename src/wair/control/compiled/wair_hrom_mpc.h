@@ -14,15 +14,17 @@
  *      F = e^{A dt}, Phi = int_0^dt e^{A s} ds; G = Phi B E, g = Phi c);
  *   3. condense: X = Gamma W + z over the horizon with the inputs held over the input blocks;
  *      an entry of Gamma or z beyond 1e100 (or NaN) is WAIR_OVERFLOW;
- *   4. the terminal weight: the discrete Riccati cost-to-go of the last step's model, kept per
- *      stance pair of that step; one not known yet is asked for (WAIR_NEED_TERMINAL: give it by
- *      wair_hrom_mpc_set_terminal, or ahead of the first step) unless terminal is
- *      WAIR_TERMINAL_STAGE (the stage weight);
+ *   4. the terminal weight: the discrete Riccati cost-to-go of the last step's model (wair_dare),
+ *      computed at the first step that ends in a stance pair (legs FR, HR, FL, HL) and kept per
+ *      pair until reset; the stage weight where the equation has no accepted solution, or with
+ *      terminal WAIR_TERMINAL_STAGE;
  *   5. the QP (H = Gamma' Q Gamma + R, g = Gamma' Q (z - refs) + w; the rows of each block's input
  *      constraints and the chart roll and pitch rows of Gamma W; the inputs' box), built at the
- *      first step and updated after (the first QP's preconditioner kept), solved warm-started with
- *      a cold retry and certified (wair_qp_solve); a failed solve with rescue on asks for an exact
- *      one (WAIR_NEED_RESCUE: wair_hrom_mpc_qp gives the data, wair_hrom_mpc_resume takes the answer);
+ *      first step and updated after, solved by qp_solver: ProxSuite (the first QP's preconditioner
+ *      kept) warm-started with a cold retry and certified (wair_qp_solve), a failed solve with
+ *      rescue on asking for an exact one (WAIR_NEED_RESCUE: wair_hrom_mpc_qp gives the data,
+ *      wair_hrom_mpc_resume takes the answer); or DAQP, exact, warm-started from the last step's
+ *      working set with a cold retry (wair_daqp_solve; no rescue: it is the exact method);
  *   6. the solution's inputs W are applied only if they satisfy every input constraint to check_tol
  *      (else WAIR_CONSTRAINT_VIOLATION); a step without a solution falls back to the last plan's
  *      next input while it lasts ("plan"), else holds the last applied input ("hold"). The applied
@@ -37,7 +39,7 @@
  * frames)]; u = E v with E the slope rotation on each stance foot. Matrices are row-major (C order).
  *
  * Memory and threads: every buffer is allocated by create; a step allocates nothing except the
- * first QP's (after create or reset). A handle is one controller's state: calls on one handle must
+ * first QP's (after create or reset) and a new stance pair's terminal weight (wair_dare). A handle is one controller's state: calls on one handle must
  * not overlap; handles are independent.
  */
 #ifndef WAIR_HROM_MPC_H
@@ -85,7 +87,9 @@ typedef struct wair_hrom_mpc_config {
     double fan_t_max;           /* N: each fan's largest thrust */
     double check_tol;           /* N: how far W may violate an input constraint and be applied */
     int terminal;               /* enum wair_hrom_terminal */
-    int rescue;                 /* nonzero: a failed solve asks for an exact one (WAIR_NEED_RESCUE) */
+    int rescue;                 /* nonzero: a failed ProxSuite solve asks for an exact one (WAIR_NEED_RESCUE) */
+    int qp_solver;              /* enum wair_qp_solver: ProxSuite (policy, settings) or DAQP (no rescue) */
+    double daqp_primal_tol;     /* DAQP's primal tolerance (N), with WAIR_QP_DAQP */
     wair_hrom_linearise linearise;
     const double *params;       /* the model's parameter vector, n_params doubles */
     int n_params;
@@ -101,7 +105,6 @@ typedef struct wair_hrom_mpc_result {
     int status;                 /* enum wair_status */
     int fallback;               /* enum wair_fallback */
     int iterations;             /* of every solver pass of the step (and the rescue's) */
-    int terminal_stance[2];     /* with WAIR_NEED_TERMINAL: the stance pair whose weight to give */
 } wair_hrom_mpc_result;
 
 /* The QP of the last step that built one: min 1/2 W' H W + g' W s.t. l <= C W <= u, l_box <= W <= u_box
@@ -122,22 +125,22 @@ void wair_hrom_mpc_free(wair_hrom_mpc *mpc);
  * input becomes the stance feet's foot_force_min along S-z, no thrust. */
 void wair_hrom_mpc_reset(wair_hrom_mpc *mpc);
 
-/* Keep `weight` (12 x 12, copied) as the terminal weight of the stance pair (a, b) (legs 0..3:
- * FR, HR, FL, HL). 0 on success, -1 on a bad argument. */
-int wair_hrom_mpc_set_terminal(wair_hrom_mpc *mpc, int a, int b, const double *weight);
-
-/* With a step that returned WAIR_NEED_TERMINAL: its last step's model F (12 x 12), G (12 x 18) for
- * the Riccati equation P = Q + F' P F - F' P G (R + G' P G)^-1 G' P F (R = diag(r_step)). 0, or -1. */
-int wair_hrom_mpc_terminal_model(const wair_hrom_mpc *mpc, const double **f, const double **g);
+/* The stabilising solution `p` (n x n) of the discrete algebraic Riccati equation
+ *     P = Q + F' P F - F' P G (R + G' P G)^-1 G' P F,   R = diag(r_diag),
+ * for F (n x n), G (n x m), Q (n x n, symmetric positive semi-definite), r_diag (m, > 0), by the
+ * structure-preserving doubling algorithm (wair_dare.cpp); `doublings` (NULL: not wanted) its
+ * iterations. 0 on success; -1 (p untouched) on a bad argument, a non-finite iterate, no convergence
+ * in 100 doublings or a residual beyond 1e-9 of |Q| + |F' P F| (Frobenius norms). Allocates. */
+int wair_dare(int n, int m, const double *f, const double *g, const double *q, const double *r_diag,
+              double *p, int *doublings);
 
 /* One step from the state `x` (12) to the references `refs` (N x 12, the states at steps 1..N)
  * with the stance pair stances[2k], stances[2k + 1] (legs 0..3) on the footholds feet[12 k ..]
  * (N x 12, m, world) at step k. Writes the plan (N x 18: each step's variables, NaN without a
  * solution), the predicted states (N x 12, NaN likewise) and the outcome, and returns out->status.
- * Two statuses are requests that leave the step unfinished (nothing applied): WAIR_NEED_TERMINAL
- * (give the weight and step again with the same data) and WAIR_NEED_RESCUE (solve wair_hrom_mpc_qp's
- * QP exactly and call wair_hrom_mpc_resume; a step instead drops the unfinished one). -1 on a NULL
- * argument or a leg out of range. */
+ * One status is a request that leaves the step unfinished (nothing applied): WAIR_NEED_RESCUE (solve
+ * wair_hrom_mpc_qp's QP exactly and call wair_hrom_mpc_resume; a step instead drops the unfinished
+ * one). -1 on a NULL argument or a leg out of range. */
 int wair_hrom_mpc_step(wair_hrom_mpc *mpc, const double *x, const double *refs, const int *stances,
                        const double *feet, double *plan, double *predicted, wair_hrom_mpc_result *out);
 

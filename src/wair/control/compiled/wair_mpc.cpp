@@ -6,7 +6,8 @@
  *   PolicyQp     wair.control.qp.ProxQp: ProxSuite's dense QP with the warm -> cold policy;
  *   Certificate  wair.control.qp._Certificate: the duality gap of ProxSuite's multipliers;
  *   wair_mpc     wair.control.mpc.Mpc (engine "python"): checks, re-linearisation, g = M w, the
- *                solve, admissibility of u_0 (ForceLimits.admissible), fallback and projection
+ *                solve (PolicyQp, or DAQP's wair_daqp of wair_daqp.cpp with qp_solver WAIR_QP_DAQP),
+ *                admissibility of u_0 (ForceLimits.admissible), fallback and projection
  *                (Mpc._fallback, ForceLimits.project).
  */
 #include "wair_mpc.h"
@@ -326,6 +327,7 @@ bool valid(const wair_mpc_config &c) {
     ok = ok && c.relinearise_dlambda >= 0 && c.relinearise_dx >= 0;  // inf allowed, NaN not
     ok = ok && (c.linearise_about == WAIR_ABOUT_COP || c.linearise_about == WAIR_ABOUT_STATE);
     ok = ok && c.policy.max_iter >= 1 && c.policy.certificate_tol >= 0;
+    ok = ok && (c.qp_solver == WAIR_QP_PROXSUITE || (c.qp_solver == WAIR_QP_DAQP && c.daqp_primal_tol > 0));
     return ok && (c.policy.cold_guess == WAIR_COLD_NONE || c.policy.cold_guess == WAIR_COLD_EQUALITY_CONSTRAINED);
 }
 
@@ -359,6 +361,7 @@ struct wair_mpc {
 
     void reset(const double *last_force) {
         qp.reset();
+        daqp.reset();
         xi_lin = ly_lin = kNan;
         u_last[0] = last_force ? last_force[0] : 0.0;
         u_last[1] = last_force ? last_force[1] : cfg.lambda_min;
@@ -385,6 +388,7 @@ struct wair_mpc {
             status = solve_qp(out);
         } catch (...) {  // ProxSuite's exceptions (bad sizes, no memory) are a failed step
             qp.reset();
+            daqp.reset();
             status = WAIR_UNKNOWN;
         }
         if (status == WAIR_NEED_MODEL || status == WAIR_NEED_RESCUE) {
@@ -427,19 +431,12 @@ struct wair_mpc {
         if (!(size * model->m_norm < kHuge)) return WAIR_OVERFLOW;
         g.noalias() = model->m * w;
         has_g = true;
-        if (!qp) {
-            qp.reset(new PolicyQp(nu, 0, nu, true, settings, cfg.policy));
-            qp->init(model->hess.data(), g.data(), nullptr, nullptr, cone.data(), cone_l.data(), cone_u.data(),
-                     lb.data(), ub.data());
-        } else {
-            qp->update(relin ? model->hess.data() : nullptr, g.data(), nullptr, nullptr, nullptr, nullptr, nullptr,
-                       nullptr, nullptr);
-        }
-        int status = qp->solve();
-        const Vec &x = qp->x();
-        out->iterations = qp->iterations();
+        const bool exact = cfg.qp_solver == WAIR_QP_DAQP;
+        int status = exact ? solve_daqp() : solve_proxsuite(relin);
+        const double *x = exact ? wair_daqp_x(daqp.get()) : qp->x().data();
+        out->iterations = exact ? wair_daqp_iterations(daqp.get()) : qp->iterations();
         bool ok = status == WAIR_SOLVED && admissible(x[0], x[1]);
-        if (!ok) {
+        if (!ok && !exact) {
             qp->forget();  // the next solve starts cold: a failed iterate is no warm start
             if (cfg.rescue) {
                 awaiting = true;
@@ -449,8 +446,34 @@ struct wair_mpc {
             }
         }
         if (status == WAIR_SOLVED && !ok) return std::isfinite(x[0] + x[1]) ? WAIR_CONSTRAINT_VIOLATION : WAIR_NOT_FINITE;
-        if (ok) plan = x.head(nu);
+        if (ok) plan = Eigen::Map<const Vec>(x, nu);
         return status;
+    }
+
+    int solve_proxsuite(bool relin) {
+        if (!qp) {
+            qp.reset(new PolicyQp(nu, 0, nu, true, settings, cfg.policy));
+            qp->init(model->hess.data(), g.data(), nullptr, nullptr, cone.data(), cone_l.data(), cone_u.data(),
+                     lb.data(), ub.data());
+        } else {
+            qp->update(relin ? model->hess.data() : nullptr, g.data(), nullptr, nullptr, nullptr, nullptr, nullptr,
+                       nullptr, nullptr);
+        }
+        return qp->solve();
+    }
+
+    // DAQP (wair_daqp): the Hessian, the cone and the bounds given again only when the model switched.
+    int solve_daqp() {
+        if (!daqp) {
+            daqp.reset(wair_daqp_create(nu, nu, cfg.daqp_primal_tol));
+            if (!daqp) throw std::bad_alloc();
+            daqp_stale = true;
+        }
+        const bool fresh = daqp_stale;
+        daqp_stale = false;
+        return wair_daqp_solve(daqp.get(), fresh ? model->hess.data() : nullptr, g.data(), fresh ? cone.data() : nullptr,
+                               fresh ? cone_l.data() : nullptr, fresh ? cone_u.data() : nullptr,
+                               fresh ? lb.data() : nullptr, fresh ? ub.data() : nullptr);
     }
 
     // Mpc._relinearise: switch to the model about the current point; WAIR_OVERFLOW if it is not
@@ -475,6 +498,7 @@ struct wair_mpc {
         if (!found->second.finite) return WAIR_OVERFLOW;
         if (cfg.linearise_about == WAIR_ABOUT_STATE && model_key >= 0 && model_key != key) models.erase(model_key);
         model = &found->second;
+        daqp_stale = true;
         model_key = key;
         xi_lin = model->xi;
         ly_lin = model->ly;
@@ -566,7 +590,12 @@ struct wair_mpc {
     long pending_key = -1;                   // the model last given (state)
     const Model *model = nullptr;            // in use
     long model_key = -1;
-    std::unique_ptr<PolicyQp> qp;
+    std::unique_ptr<PolicyQp> qp;            // qp_solver WAIR_QP_PROXSUITE
+    struct DaqpFree {
+        void operator()(wair_daqp *p) const { wair_daqp_free(p); }
+    };
+    std::unique_ptr<wair_daqp, DaqpFree> daqp;  // qp_solver WAIR_QP_DAQP
+    bool daqp_stale = true;                  // DAQP's Hessian is not the model's (switched since)
     double xi_lin = kNan, ly_lin = kNan;     // the linearisation point: m (COP frame), N
     double u_last[2] = {0.0, 0.0};           // the last applied force, N
     Vec plan;                                // the last successful plan (or this step's solution), N
@@ -710,7 +739,7 @@ const char *wair_status_name(int status) {
     static const char *const names[WAIR_STATUS_COUNT] = {
         "solved", "max_iter", "primal_infeasible", "dual_infeasible", "closest_primal_feasible", "not_run",
         "uncertified", "unknown", "not_finite", "overflow", "infeasible_bounds", "constraint_violation",
-        "unsolved", "need_model", "need_rescue", "singular", "cycling", "nonconvex", "need_terminal"};
+        "unsolved", "need_model", "need_rescue", "singular", "cycling", "nonconvex"};
     return status >= 0 && status < WAIR_STATUS_COUNT ? names[status] : "?";
 }
 

@@ -13,7 +13,8 @@
  *      the current state (WAIR_ABOUT_STATE); a model not given yet is asked for (WAIR_NEED_MODEL);
  *   3. g = M w, update the QP (the Hessian only after re-linearising), solve it warm-started with
  *      a cold retry, and certify ProxSuite's answer by the duality gap of its multipliers
- *      (wair.control.qp: warm -> cold, the certificate);
+ *      (wair.control.qp: warm -> cold, the certificate); or, with qp_solver WAIR_QP_DAQP, solve it
+ *      exactly by DAQP warm-started from the last step's working set (wair_daqp; no rescue);
  *   4. accept u_0 if it is admissible (bounds and friction cone to check_tol), else, with
  *      rescue on, ask the caller for an exact solve of the same QP (WAIR_NEED_RESCUE: in Python,
  *      DAQP); else fall back: the next input of the last plan while it lasts, else the last
@@ -37,8 +38,8 @@ extern "C" {
 #endif
 
 /* Statuses of a step, the names of wair.control.qp.STATUSES and of the MPCs' failures
- * (wair_status_name gives the name). WAIR_NEED_MODEL, WAIR_NEED_RESCUE and WAIR_NEED_TERMINAL are
- * requests: the step is not finished, see wair_mpc_step and wair_hrom_mpc_step. */
+ * (wair_status_name gives the name). WAIR_NEED_MODEL and WAIR_NEED_RESCUE are requests: the step
+ * is not finished, see wair_mpc_step and wair_hrom_mpc_step. */
 enum wair_status {
     WAIR_SOLVED = 0,
     WAIR_MAX_ITER,
@@ -58,7 +59,6 @@ enum wair_status {
     WAIR_SINGULAR,              /* the HROM's chart pitch at its Euler singularity (wair_hrom_mpc.h) */
     WAIR_CYCLING,               /* the exact rescue (DAQP) cycled */
     WAIR_NONCONVEX,             /* the exact rescue found the QP non-convex */
-    WAIR_NEED_TERMINAL,         /* request: give the terminal weight asked for (wair_hrom_mpc.h), step again */
     WAIR_STATUS_COUNT
 };
 
@@ -86,6 +86,9 @@ typedef struct wair_qp_policy {
     double certificate_tol;  /* multiplier sign tolerance of the certificate (the QP's eps_abs, its row units) */
 } wair_qp_policy;
 
+/* The QP solver of a compiled step: ProxSuite (wair_qp, the default) or DAQP (wair_daqp). */
+enum wair_qp_solver { WAIR_QP_PROXSUITE = 0, WAIR_QP_DAQP = 1 };
+
 /* Every setting of an MPC (wair.control.mpc_config.MpcConfig; SI units). */
 typedef struct wair_mpc_config {
     int horizon;                /* N >= 1 steps */
@@ -98,8 +101,10 @@ typedef struct wair_mpc_config {
     double relinearise_dlambda; /* N, drift of the applied lambda_y that re-linearises (+ 1e-9 N; inf: never) */
     double relinearise_dx;      /* m, drift of x_com - x_cop that re-linearises (WAIR_ABOUT_STATE; inf: never) */
     double lambda_grid;         /* N, spacing of the grid of normal forces (WAIR_ABOUT_COP), > 0 */
-    int rescue;                 /* nonzero: a failed solve asks for an exact one (WAIR_NEED_RESCUE) */
+    int rescue;                 /* nonzero: a failed ProxSuite solve asks for an exact one (WAIR_NEED_RESCUE) */
     wair_qp_policy policy;
+    int qp_solver;              /* enum wair_qp_solver: ProxSuite (policy, settings) or DAQP (no rescue) */
+    double daqp_primal_tol;     /* N, DAQP's primal tolerance, with WAIR_QP_DAQP */
 } wair_mpc_config;
 
 /* The outcome of a step. */
@@ -194,6 +199,29 @@ void wair_qp_forget(wair_qp *qp);
 /* The solution (n doubles; its storage lives as long as the QP) and the iterations of the last solve. */
 const double *wair_qp_x(const wair_qp *qp);
 int wair_qp_iterations(const wair_qp *qp);
+
+/* The dense QP of n variables, n_in rows and n box bounds (no equalities),
+ *     min 1/2 x' H x + g' x   s.t.  l <= C x <= u,  l_box <= x <= u_box,
+ * solved by DAQP (third_party/daqp; wair_daqp.cpp), exactly to rounding: `primal_tol` its primal
+ * feasibility tolerance (the rows' units; wair.control.qp.solve_exact's eps). One workspace: a
+ * solve starts from the working set the last optimal one ended with (warm), else from the empty
+ * set (cold; the first, and the one after a failure or wair_daqp_forget), and a warm solve that
+ * does not end optimal is retried cold. NULL on a bad argument or no memory. */
+typedef struct wair_daqp wair_daqp;
+wair_daqp *wair_daqp_create(long n, long n_in, double primal_tol);
+void wair_daqp_free(wair_daqp *qp);
+
+/* Solve with the parts that changed since the last solve (NULL: unchanged; all of them at the first,
+ * C, l, u only with n_in > 0; row-major, copied): WAIR_SOLVED or the failure's status
+ * (WAIR_PRIMAL_INFEASIBLE, WAIR_DUAL_INFEASIBLE, WAIR_CYCLING, WAIR_MAX_ITER, WAIR_NONCONVEX,
+ * WAIR_UNKNOWN: wair.control.qp's names of DAQP's exit flags). */
+int wair_daqp_solve(wair_daqp *qp, const double *h, const double *g, const double *c, const double *l,
+                    const double *u, const double *l_box, const double *u_box);
+/* Start the next solve cold. */
+void wair_daqp_forget(wair_daqp *qp);
+/* The last solve's x (n doubles, living as long as the QP) and its iterations (both passes). */
+const double *wair_daqp_x(const wair_daqp *qp);
+int wair_daqp_iterations(const wair_daqp *qp);
 
 /* The name of a status or fallback, as wair.control (e.g. "solved", "max_iter", "plan"); "?" if unknown. */
 const char *wair_status_name(int status);

@@ -1,13 +1,14 @@
 /* wair_mpc_replay: replays a recorded MPC sequence through the C API of wair_mpc.h and times each
  * step with clock_gettime. Plain C99 (POSIX clock): it includes nothing of wair but wair_mpc.h,
- * as a robot's controller would. Build: cc -std=c99 -O2 -I. wair_mpc_replay.c <wair_mpc.cpp's
- * object> -lstdc++ -lm.
+ * as a robot's controller would. Build: cc -std=c99 -O2 -I. wair_mpc_replay.c <the objects of
+ * wair_mpc.cpp, wair_daqp.cpp and the C files of third_party/daqp/src> -lstdc++ -lm.
  *
  * Usage: wair_mpc_replay FILE [PASSES]. FILE (text, whitespace-separated, numbers as printed by
  * %.17g or Python's repr, inf and nan allowed):
  *
  *   config H MU LAMBDA_MIN LAMBDA_X_MAX LAMBDA_Y_MAX CHECK_TOL ABOUT DLAMBDA DX GRID RESCUE
- *          COLD_GUESS MAX_ITER WARM_MAX_ITER CERTIFICATE_TOL     (wair_mpc_config, in order)
+ *          COLD_GUESS MAX_ITER WARM_MAX_ITER CERTIFICATE_TOL QP_SOLVER DAQP_PRIMAL_TOL
+ *                                                                (wair_mpc_config, in order)
  *   settings K       then K lines: NAME VALUE                      (ProxSuite's, in order)
  *   models M         then M lines: KEY XI LAMBDA_Y HESS[nu*nu] MAP[nu*(nu+4)]  (row-major)
  *   steps S          then S lines: X0[2] X_REF[2H] X_COP
@@ -79,6 +80,8 @@ static wair_mpc *read_controller(int *horizon) {
     c.policy.max_iter = (long)number();
     c.policy.warm_max_iter = (long)number();
     c.policy.certificate_tol = number();
+    c.qp_solver = (int)number();
+    c.daqp_primal_tol = number();
     wair_mpc *mpc = wair_mpc_create(&c);
     if (!mpc) fail("invalid config");
     expect("settings");
