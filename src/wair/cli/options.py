@@ -180,10 +180,8 @@ def option_names(message: str) -> str:
     """Name the command-line option in a Scenario message ("slope_deg: ..." -> "--slope: ..."); a
     field no option sets keeps its own name (a scenario file's key)."""
     name = message.split(":", 1)[0]
-    options = {
-        field: "--" + dest.replace("_", "-")
-        for dest, field in (*RUN_FIELDS, ("format", "format"), ("dpi", "dpi"))
-    }
+    named = (*RUN_FIELDS, *((name, name) for name in ("format", "dpi", "deflection", "slopes", "jobs")))
+    options = {field: "--" + dest.replace("_", "-") for dest, field in named}
     if name in options:
         return options[name] + message[len(name) :]
     return message

@@ -108,12 +108,13 @@ def run_hrom(
 
     Raises ValueError on invalid inputs before doing anything; never on a run that fails
     physically: the summary's verdict says what failed first (``wair.sim.summary``). With
-    ``compare_vlip`` the VLIP run of the same scenario is made too, for the comparison.
+    ``compare_vlip`` the VLIP run of the same scenario is made too, for the comparison (unpushed:
+    the VLIP has no body to push).
     """
     scenario = Scenario() if scenario is None else scenario
     settings = HromSettings() if settings is None else settings
     loop = closed_loop(scenario, settings, progress)
-    vlip_run = simulate(scenario) if compare_vlip else None
+    vlip_run = simulate(scenario.replace(push_force=(0.0, 0.0, 0.0))) if compare_vlip else None
     params = scenario.husky_params()
     summary = hrom_summary(scenario, settings, loop, params, vlip_run.log if vlip_run else None)
     return HromRun(scenario, settings, loop.log, summary, loop, vlip_run)
