@@ -12,6 +12,7 @@ CasADi are not used at build time.
 
 import os
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy
@@ -56,8 +57,9 @@ def _cmeel_include(folder: str, header: str) -> str:
 
 
 class BuildExt(build_ext):
-    """build_ext that builds the extensions in parallel (ProxSuite's translation unit takes most of it)
-    and compiles the C sources of the MPC steps with ``C_FLAGS`` (the same bits as ``_ext``'s)."""
+    """build_ext that compiles every source of every extension in parallel (the ProxSuite
+    translation unit, the longest, first), the C sources of the MPC steps with ``C_FLAGS`` (the same
+    bits as ``_ext``'s) and DAQP's with ``DAQP_FLAGS``, each extension into objects of its own."""
 
     def finalize_options(self) -> None:
         super().finalize_options()
@@ -65,13 +67,22 @@ class BuildExt(build_ext):
             self.parallel = os.cpu_count() or 1
 
     def build_extension(self, ext: Extension) -> None:
-        if ext.name == MPC:  # its C sources: C_FLAGS, objects of their own (``_ext`` builds them at once)
-            out, include = os.path.join(self.build_temp, "hrom_c"), ["generated", "src/wair/kernels"]
-            ext.extra_objects = self.compiler.compile(
-                HROM_C, out, include_dirs=include, extra_postargs=C_FLAGS
-            ) + self.compiler.compile(
-                DAQP_C, out, include_dirs=[f"{DAQP}/include"], extra_postargs=DAQP_FLAGS
-            )
+        jobs = [(source, ext.include_dirs, ext.extra_compile_args) for source in ext.sources]
+        if ext.name == MPC:
+            jobs += [(source, ["generated", "src/wair/kernels"], C_FLAGS) for source in HROM_C]
+            jobs += [(source, [f"{DAQP}/include"], DAQP_FLAGS) for source in DAQP_C]
+        out = os.path.join(self.build_temp, ext.name)
+
+        def compile_one(job: tuple[str, list[str], list[str]]) -> list[str]:
+            source, include_dirs, flags = job
+            return self.compiler.compile(
+                [source], out, macros=ext.define_macros, include_dirs=include_dirs,
+                debug=self.debug, extra_postargs=flags, depends=ext.depends,
+            )  # fmt: skip
+
+        with ThreadPoolExecutor(self.parallel) as pool:
+            ext.extra_objects = [obj for objects in pool.map(compile_one, jobs) for obj in objects]
+        ext.sources = []  # compiled above: what is left is the link
         super().build_extension(ext)
 
 
