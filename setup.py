@@ -1,9 +1,10 @@
 """Builds the extensions: ``wair.kernels._ext`` from the committed C in ``generated/``, and the
 compiled MPC steps ``wair.control._mpc`` from ``src/wair/control/compiled/`` (their C APIs,
 ``wair_mpc.h`` and ``wair_hrom_mpc.h``, and sources ship in the package for C programs to build
-with); the HROM MPC's step links the generated linearisation and the exact discretisation
-(``src/wair/kernels/zoh.c``) too, compiled with the C flags of ``wair.kernels._ext``, and both
-steps DAQP's C sources (``third_party/daqp``, vendored: the optional ``qp_solver="daqp"``).
+with); the HROM MPC's step links the exact discretisation (``src/wair/kernels/zoh.c``) too,
+compiled with the C flags of ``wair.kernels._ext`` (the generated linearisation it calls is
+``_ext``'s own, handed over as a capsule), and both steps DAQP's C sources
+(``third_party/daqp``, vendored: the optional ``qp_solver="daqp"``).
 
 Only a C/C++ compiler, NumPy's headers and the headers of the wheels ``proxsuite`` (the QP solver)
 and ``cmeel-eigen`` (Eigen) are needed, all build requirements in pyproject.toml: SymPy and
@@ -29,13 +30,8 @@ GENERATED = [
 COMPILED = "src/wair/control/compiled"
 MPC_CORE = f"{COMPILED}/wair_mpc.cpp"  # the one translation unit that includes ProxSuite
 MPC = "wair.control._mpc"
-# What the HROM MPC's step calls: the generated foothold_linearise of both emitters, the exact ZOH.
-HROM_C = [
-    "src/wair/kernels/zoh.c",
-    "generated/sympy/wair_sympy.c",
-    "generated/casadi/wair_casadi.c",
-    "generated/casadi/wair_casadi_impl.c",
-]
+# The exact ZOH of the HROM MPC's step (its linearisation: wair.kernels._ext's, by a capsule).
+HROM_C = ["src/wair/kernels/zoh.c"]
 # DAQP (third_party/daqp, the compiled steps' qp_solver "daqp"): its C sources, with its wheel's flags.
 DAQP = "third_party/daqp"
 DAQP_C = sorted(str(p) for p in Path(DAQP, "src").glob("*.c"))
@@ -69,7 +65,7 @@ class BuildExt(build_ext):
     def build_extension(self, ext: Extension) -> None:
         jobs = [(source, ext.include_dirs, ext.extra_compile_args) for source in ext.sources]
         if ext.name == MPC:
-            jobs += [(source, ["generated", "src/wair/kernels"], C_FLAGS) for source in HROM_C]
+            jobs += [(source, ["src/wair/kernels"], C_FLAGS) for source in HROM_C]
             jobs += [(source, [f"{DAQP}/include"], DAQP_FLAGS) for source in DAQP_C]
         out = os.path.join(self.build_temp, ext.name)
 

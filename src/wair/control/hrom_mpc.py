@@ -68,7 +68,7 @@ import numpy as np
 
 from ..dynamics.domain import COS_PITCH_MIN
 from ..geometry import slope_rotation
-from ..kernels import zoh_series
+from ..kernels import _ext, zoh_series
 from . import _mpc
 from .fans import FanCone
 from .hrom_mpc_config import QP_SOLVERS, HromMpcSettings
@@ -279,8 +279,8 @@ class _Compiled:
         lim = pred.limits
         self._eps, self._n = s.eps_abs, mpc.horizon
         self.core = _mpc.HromStep(
-            mpc.model.emitter, mpc._par, mpc.horizon, mpc.dt, mpc.blocks, mpc.r_ws, pred.q_stage,
-            pred.r_step, pred.w_step, lim.step_rows, lim.step_lo, lim.step_hi, *mpc.pitch_range,
+            _ext.linearise_capsule(mpc.model.emitter), mpc._par, mpc.horizon, mpc.dt, mpc.blocks, mpc.r_ws,
+            pred.q_stage, pred.r_step, pred.w_step, lim.step_rows, lim.step_lo, lim.step_hi, *mpc.pitch_range,
             s.roll_bound, COS_PITCH_MIN, s.foot_force_min, p.thruster_deflection, p.thruster_max_thrust,
             CHECK_TOL, ("lqr", "stage").index(s.terminal), s.rescue, *pred.qp_settings.compiled(),
             QP_SOLVERS.index(s.qp_solver), s.eps_abs,

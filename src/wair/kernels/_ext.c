@@ -637,7 +637,25 @@ static PyObject *zoh_series(PyObject *module, PyObject *args) {
     return Py_BuildValue("NN", f, phi);
 }
 
+/* The generated foothold_linearise of `emitter`, as a capsule "wair.hrom_linearise": the compiled
+ * HROM MPC step (wair.control._mpc.HromStep) calls this copy, the one the kernels run. */
+static PyObject *linearise_capsule(PyObject *module, PyObject *args) {
+    const char *emitter;
+    if (!PyArg_ParseTuple(args, "s", &emitter)) return NULL;
+    void (*fn)(const double *, const double *, const double *, const double *, double *, double *, double *) =
+        strcmp(emitter, "sympy") == 0    ? wair_sympy_foothold_linearise
+        : strcmp(emitter, "casadi") == 0 ? wair_casadi_foothold_linearise
+                                         : NULL;
+    if (!fn) {
+        PyErr_Format(PyExc_ValueError, "emitter must be 'sympy' or 'casadi', got '%s'", emitter);
+        return NULL;
+    }
+    return PyCapsule_New((void *)fn, "wair.hrom_linearise", NULL);
+}
+
 static PyMethodDef methods[] = {
+    {"linearise_capsule", linearise_capsule, METH_VARARGS,
+     "linearise_capsule(emitter) -> the generated foothold_linearise of `emitter` as a capsule for C code."},
     {"kernel", kernel, METH_VARARGS,
      "kernel(name, emitter, label=name, vectorised=True) -> the generated function `name` of `emitter`; its "
      "error messages start with `label`. Its batches run vectorised across states where the function has such a "

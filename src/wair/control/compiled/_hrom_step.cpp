@@ -1,12 +1,13 @@
 /* wair.control._mpc.HromStep: the Python binding of the compiled HROM MPC step (wair_hrom_mpc.h),
  * added to the module by _mpc.cpp (wair_add_hrom_step). Plain CPython and NumPy's C API.
  *
- * HromStep(emitter, params, horizon, dt, blocks, r_ws, q_stage, r_step, w_step, rows, lo, hi,
+ * HromStep(linearise, params, horizon, dt, blocks, r_ws, q_stage, r_step, w_step, rows, lo, hi,
  *          pitch_min, pitch_max, roll_bound, cos_pitch_min, foot_force_min, fan_deflection,
  *          fan_t_max, check_tol, terminal, rescue, cold_guess, max_iter, warm_max_iter,
  *          certificate_tol, settings, qp_solver, daqp_primal_tol): one wair_hrom_mpc handle
  * (wair_hrom_mpc_config's fields;
- * `emitter` "sympy" or "casadi" names the generated linearisation, linked here; arrays as float64
+ * `linearise` the generated foothold_linearise, a capsule "wair.hrom_linearise" from
+ * wair.kernels._ext.linearise_capsule (the kernels' own copy, not linked again here); arrays as float64
  * of the config's sizes; `settings` a sequence of (ProxSuite name, number)).
  *
  * step(x, refs, stances, feet) returns (u (24,), plan (horizon, 18), predicted (horizon, 12),
@@ -26,11 +27,8 @@
 #include <numpy/arrayobject.h>
 
 #include <cstring>
-#include <string>
 #include <vector>
 
-#include "casadi/wair_casadi.h"
-#include "sympy/wair_sympy.h"
 #include "wair_hrom_mpc.h"
 
 int wair_add_hrom_step(PyObject *module);
@@ -230,19 +228,17 @@ bool read_into(PyObject *obj, const char *what, npy_intp size, std::vector<doubl
 
 PyObject *HromStep_new(PyTypeObject *type, PyObject *args, PyObject *) {
     wair_hrom_mpc_config c{};
-    const char *emitter;
-    PyObject *params, *blocks, *r_ws, *q, *r_step, *w_step, *rows, *lo, *hi, *settings;
+    PyObject *linearise, *params, *blocks, *r_ws, *q, *r_step, *w_step, *rows, *lo, *hi, *settings;
     int rescue;
-    if (!PyArg_ParseTuple(args, "sOidOOOOOOOOddddddddipilldOid", &emitter, &params, &c.horizon, &c.dt, &blocks,
+    if (!PyArg_ParseTuple(args, "OOidOOOOOOOOddddddddipilldOid", &linearise, &params, &c.horizon, &c.dt, &blocks,
                           &r_ws, &q, &r_step, &w_step, &rows, &lo, &hi, &c.pitch_min, &c.pitch_max, &c.roll_bound,
                           &c.cos_pitch_min, &c.foot_force_min, &c.fan_deflection, &c.fan_t_max, &c.check_tol,
                           &c.terminal, &rescue, &c.policy.cold_guess, &c.policy.max_iter, &c.policy.warm_max_iter,
                           &c.policy.certificate_tol, &settings, &c.qp_solver, &c.daqp_primal_tol))
         return nullptr;
     c.rescue = rescue;
-    std::string which(emitter);
-    c.linearise = which == "sympy" ? wair_sympy_foothold_linearise
-                  : which == "casadi" ? wair_casadi_foothold_linearise : nullptr;
+    c.linearise = reinterpret_cast<wair_hrom_linearise>(PyCapsule_GetPointer(linearise, "wair.hrom_linearise"));
+    if (!c.linearise) return nullptr;  // not the capsule: PyCapsule_GetPointer's TypeError or ValueError
     std::vector<double> p, b, rw, qs, rs, ws, rr, l, h;
     if (!read_into(params, "params", -1, p) || !read_into(blocks, "blocks", -1, b) || !read_into(r_ws, "r_ws", 9, rw) ||
         !read_into(q, "q_stage", 144, qs) || !read_into(r_step, "r_step", WAIR_HROM_NV, rs) ||
