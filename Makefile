@@ -14,6 +14,7 @@ all: test
 
 $(VENV)/created:
 	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
 	touch $@
 
 # The runtime: compiles generated/ into wair.kernels._ext and the MPC step into wair.control._mpc (a C/C++
