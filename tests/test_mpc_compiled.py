@@ -263,7 +263,7 @@ def _cmeel_include(folder: str, header: str) -> str:
         include = Path(entry or ".") / "cmeel.prefix" / "include" / folder
         if (include / header).is_file():
             return str(include)
-    pytest.skip(f"no cmeel.prefix/include/{folder}/{header} (the wheels proxsuite and cmeel-eigen)")
+    pytest.fail(f"no cmeel.prefix/include/{folder}/{header}: expected the test extra's cmeel-eigen")
 
 
 @pytest.fixture(scope="session")
