@@ -71,8 +71,9 @@ from ..geometry import slope_rotation
 from ..kernels import _ext, zoh_series
 from . import _mpc
 from .fans import FanCone
-from .hrom_mpc_config import QP_SOLVERS, HromMpcSettings
+from .hrom_mpc_config import HromMpcSettings
 from .hrom_mpc_qp import N_STEP, InputLimits, PredictionQp, blocks
+from .mpc_config import QP_SOLVERS
 from .qp import SOLVED, QpData, solve_exact
 
 #: Predictions beyond this (any unit) are refused as "overflow": the QP's products would overflow.

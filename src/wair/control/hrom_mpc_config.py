@@ -51,11 +51,9 @@ import math
 from dataclasses import dataclass, fields
 
 from ..params import FORCE_MAX, real_number
+from .mpc_config import QP_FORMS, resolve_engine
 
-QP_FORMS = ("dense", "sparse")
 TERMINALS = ("lqr", "stage")
-ENGINES = ("compiled", "python")
-QP_SOLVERS = ("proxsuite", "daqp")
 
 
 @dataclass(frozen=True)
@@ -116,18 +114,8 @@ class HromMpcSettings:
             raise ValueError(f"terminal: expected one of {TERMINALS}, got {self.terminal!r}")
         if self.qp_form not in QP_FORMS:
             raise ValueError(f"qp_form: expected one of {QP_FORMS}, got {self.qp_form!r}")
-        engine = ("compiled" if self.qp_form == "dense" else "python") if self.engine is None else self.engine
-        if engine not in ENGINES:
-            raise ValueError(f"engine: expected one of {ENGINES} or None, got {self.engine!r}")
-        if engine == "compiled" and self.qp_form != "dense":
-            raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
+        engine = resolve_engine(self.engine, self.qp_form, self.qp_solver)
         object.__setattr__(self, "engine", engine)
-        if self.qp_solver not in QP_SOLVERS:
-            raise ValueError(f"qp_solver: expected one of {QP_SOLVERS}, got {self.qp_solver!r}")
-        if self.qp_solver == "daqp" and engine != "compiled":
-            raise ValueError(
-                "qp_solver: 'daqp' is the compiled engine's; engine='python' solves with ProxSuite"
-            )
         real_number("eps_abs", self.eps_abs, lambda v: 0 < v <= 1e-3, "a tolerance in (0, 1e-3]")
         if not (
             isinstance(self.max_iter, int) and not isinstance(self.max_iter, bool) and self.max_iter >= 1

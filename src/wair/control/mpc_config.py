@@ -20,6 +20,24 @@ from .qp import QpSettings
 QP_FORMS = ("dense", "sparse")
 ENGINES = ("compiled", "python")  # the step in C++ (the dense form's default), or the Python reference
 QP_SOLVERS = ("proxsuite", "daqp")  # the compiled step's QP solver: ProxSuite (the default) or DAQP in C
+
+
+def resolve_engine(engine: str | None, qp_form: str, qp_solver: str) -> str:
+    """The engine of an MPC's settings (the VLIP's and the HROM's): ``engine``, or for None the
+    compiled step for the dense form and the Python reference for the sparse; ValueError for an
+    unknown engine or solver, a compiled sparse form, or DAQP outside the compiled step."""
+    resolved = ("compiled" if qp_form == "dense" else "python") if engine is None else engine
+    if resolved not in ENGINES:
+        raise ValueError(f"engine: expected one of {ENGINES} or None, got {engine!r}")
+    if resolved == "compiled" and qp_form != "dense":
+        raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
+    if qp_solver not in QP_SOLVERS:
+        raise ValueError(f"qp_solver: expected one of {QP_SOLVERS}, got {qp_solver!r}")
+    if qp_solver == "daqp" and resolved != "compiled":
+        raise ValueError("qp_solver: 'daqp' is the compiled engine's; engine='python' solves with ProxSuite")
+    return resolved
+
+
 LINEARISE_ABOUT = ("cop", "state")
 # Up to this horizon ProxSuite gets the one-step settings (_PROXIMAL); beyond, its defaults.
 SMALL_HORIZON = 10
@@ -108,18 +126,8 @@ class MpcConfig:
             raise ValueError(f"solver_settings: expected a dict of ProxSuite settings, got {settings!r}")
         object.__setattr__(self, "solver_settings", types.MappingProxyType(dict(settings)))
         qp_settings = self.qp_settings()  # checks the ProxSuite setting names
-        engine = ("compiled" if self.qp_form == "dense" else "python") if self.engine is None else self.engine
-        if engine not in ENGINES:
-            raise ValueError(f"engine: expected one of {ENGINES} or None, got {engine!r}")
-        if engine == "compiled" and self.qp_form != "dense":
-            raise ValueError("engine: 'compiled' steps the dense form; qp_form='sparse' needs 'python'")
+        engine = resolve_engine(self.engine, self.qp_form, self.qp_solver)
         object.__setattr__(self, "engine", engine)
-        if self.qp_solver not in QP_SOLVERS:
-            raise ValueError(f"qp_solver: expected one of {QP_SOLVERS}, got {self.qp_solver!r}")
-        if self.qp_solver == "daqp" and engine != "compiled":
-            raise ValueError(
-                "qp_solver: 'daqp' is the compiled engine's; engine='python' solves with ProxSuite"
-            )
         if engine == "compiled":
             qp_settings.compiled()  # checks the values the compiled solver's settings take
 
