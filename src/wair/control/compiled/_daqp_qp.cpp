@@ -16,6 +16,7 @@
 
 #include <cstring>
 
+#include "_binding.h"
 #include "wair_mpc.h"
 
 int wair_add_daqp_qp(PyObject *module);
@@ -91,10 +92,10 @@ PyObject *DaqpQp_forget(DaqpQp *self, PyObject *) {
 }
 
 PyMethodDef DaqpQp_methods[] = {
-    {"solve", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(DaqpQp_solve)), METH_FASTCALL,
+    {"solve", FASTCALL(DaqpQp_solve),
      "solve(H, g, C, l, u, l_box, u_box): (status, iterations); None: unchanged."},
-    {"x", reinterpret_cast<PyCFunction>(DaqpQp_x), METH_NOARGS, "x(): a copy of the last solution."},
-    {"forget", reinterpret_cast<PyCFunction>(DaqpQp_forget), METH_NOARGS, "forget(): the next solve starts cold."},
+    {"x", NOARGS(DaqpQp_x), "x(): a copy of the last solution."},
+    {"forget", NOARGS(DaqpQp_forget), "forget(): the next solve starts cold."},
     {nullptr, nullptr, 0, nullptr}};
 
 PyTypeObject DaqpQpType = {PyVarObject_HEAD_INIT(nullptr, 0)};

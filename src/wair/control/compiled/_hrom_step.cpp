@@ -29,6 +29,7 @@
 #include <cstring>
 #include <vector>
 
+#include "_binding.h"
 #include "wair_hrom_mpc.h"
 
 int wair_add_hrom_step(PyObject *module);
@@ -294,9 +295,6 @@ void HromStep_dealloc(HromStep *self) {
     PyMem_Free(self->stances);
     Py_TYPE(self)->tp_free(reinterpret_cast<PyObject *>(self));
 }
-
-#define FASTCALL(f) reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(f)), METH_FASTCALL
-#define NOARGS(f) reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(f)), METH_NOARGS
 
 PyMethodDef HromStep_methods[] = {
     {"step", FASTCALL(HromStep_step), "step(x, refs, stances, feet): one MPC step (module docstring)."},

@@ -27,6 +27,7 @@
 #include <cstring>
 #include <vector>
 
+#include "_binding.h"
 #include "wair_mpc.h"
 
 int wair_add_hrom_step(PyObject *module);  // _hrom_step.cpp: the HROM MPC's HromStep
@@ -280,9 +281,6 @@ void VlipStep_dealloc(VlipStep *self) {
     PyMem_Free(self->scratch);
     Py_TYPE(self)->tp_free(reinterpret_cast<PyObject *>(self));
 }
-
-#define FASTCALL(f) reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(f)), METH_FASTCALL
-#define NOARGS(f) reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(f)), METH_NOARGS
 
 PyMethodDef VlipStep_methods[] = {
     {"step", FASTCALL(VlipStep_step), "step(x0, x_ref, x_cop): one MPC step (module docstring)."},
