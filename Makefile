@@ -6,7 +6,8 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PIP := $(VENV)/bin/pip
 BUILD_INPUTS := pyproject.toml setup.py $(wildcard src/wair/kernels/*.c src/wair/kernels/*.h) \
-  $(wildcard src/wair/control/compiled/*) $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
+  $(wildcard src/wair/control/compiled/*) $(wildcard src/wair/sim/compiled/*) \
+  $(wildcard generated/*.h generated/*/*.c generated/*/*.h)
 
 .PHONY: all sim test bench codegen lint format clean
 

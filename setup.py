@@ -4,7 +4,9 @@ compiled MPC steps ``wair.control._mpc`` from ``src/wair/control/compiled/`` (th
 with); the HROM MPC's step links the exact discretisation (``src/wair/kernels/zoh.c``) too,
 compiled with the C flags of ``wair.kernels._ext`` (the generated linearisation it calls is
 ``_ext``'s own, handed over as a capsule), and both steps DAQP's C sources
-(``third_party/daqp``, vendored: the optional ``qp_solver="daqp"``).
+(``third_party/daqp``, vendored: the optional ``qp_solver="daqp"``); and the compiled closed loop
+``wair.sim._loop`` from ``src/wair/sim/compiled/`` (C: it steps ``_mpc``'s MPC through the
+capsule of its API and calls ``_ext``'s generated functions through theirs).
 
 Only a C/C++ compiler, NumPy's headers and the headers of the wheels ``proxsuite`` (the QP solver)
 and ``cmeel-eigen`` (Eigen) are needed, all build requirements in pyproject.toml: SymPy and
@@ -30,6 +32,7 @@ GENERATED = [
 COMPILED = "src/wair/control/compiled"
 MPC_CORE = f"{COMPILED}/wair_mpc.cpp"  # the one translation unit that includes ProxSuite
 MPC = "wair.control._mpc"
+LOOP = "src/wair/sim/compiled"  # the closed loops (wair.sim._loop): _mpc steps through its API capsule
 # The exact ZOH of the HROM MPC's step (its linearisation: wair.kernels._ext's, by a capsule).
 HROM_C = ["src/wair/kernels/zoh.c"]
 # DAQP (third_party/daqp, the compiled steps' qp_solver "daqp"): its C sources, with its wheel's flags.
@@ -78,6 +81,7 @@ class BuildExt(build_ext):
 
         with ThreadPoolExecutor(self.parallel) as pool:
             ext.extra_objects = [obj for objects in pool.map(compile_one, jobs) for obj in objects]
+        ext.depends = [*ext.depends, *(job[0] for job in jobs)]  # link when any source is newer
         ext.sources = []  # compiled above: what is left is the link
         super().build_extension(ext)
 
@@ -114,6 +118,13 @@ setup(
             ],
             extra_compile_args=CXX_FLAGS,
             language="c++",
+        ),
+        Extension(
+            "wair.sim._loop",
+            sources=[f"{LOOP}/_loop.c", f"{LOOP}/vlip_loop.c"],
+            depends=[f"{LOOP}/vlip_loop.h", f"{COMPILED}/wair_mpc.h"],
+            include_dirs=[LOOP, COMPILED, numpy.get_include()],
+            extra_compile_args=C_FLAGS,
         ),
     ],
 )

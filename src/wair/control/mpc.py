@@ -109,7 +109,7 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   solver's internal timer.
 """
 
-from __future__ import annotations
+from __future__ import annotations  # noqa: I001 (the settings import below is packed by hand)
 
 import dataclasses
 import math
@@ -124,25 +124,9 @@ from ..dynamics.vlip import Vlip
 from . import _mpc
 from .condensing import Condensing, ForceLimits, Model, PredictionModels, rollout
 from .mpc_config import (
-    ENGINES,
-    LAMBDA_GRID,
-    LAMBDA_MIN,
-    LAMBDA_X_MAX,
-    LAMBDA_Y_MAX,
-    LINEARISE_ABOUT,
-    MAX_HORIZON,
-    Q_POSITION,
-    Q_VELOCITY,
-    QP_FORMS,
-    R_LAMBDA_X,
-    R_LAMBDA_Y,
-    RELINEARISE_DLAMBDA,
-    RELINEARISE_DX,
-    SMALL_HORIZON,
-    MpcConfig,
-    real_array,
-    real_number,
-    solve_arguments,
+    ENGINES, LAMBDA_GRID, LAMBDA_MIN, LAMBDA_X_MAX, LAMBDA_Y_MAX, LINEARISE_ABOUT, MAX_HORIZON,
+    Q_POSITION, Q_VELOCITY, QP_FORMS, R_LAMBDA_X, R_LAMBDA_Y, RELINEARISE_DLAMBDA, RELINEARISE_DX,
+    SMALL_HORIZON, MpcConfig, real_array, real_number, solve_arguments,
 )  # fmt: skip
 from .qp import SOLVED, ProxQp, QpData
 
@@ -432,7 +416,7 @@ class _Compiled:
         if type(out) is not tuple:
             return self._answer(out, x0, x_ref, x_cop)
         if out[5]:  # re-linearised: the model in use may have changed
-            self._sync()
+            self.sync(self._core)
         return out
 
     def _answer(self, request: int | None, x0, x_ref, x_cop) -> Step:
@@ -446,29 +430,39 @@ class _Compiled:
             x_cop = x_cop if type(x_cop) is float else real_number("x_cop", x_cop, "the COP (m)")
             request = self._core.step(x0, x_ref, x_cop)
         if request == _mpc.NEED_MODEL:
-            key, xi, ly = self._core.request()
-            if self._cop:
-                self._give(key, self._models.on_grid(ly))
-            else:
-                self._serial += 1
-                self._given = {k: m for k, m in self._given.items() if k == self._key}
-                self._give(self._serial, self._models.at(xi, ly))
+            self.serve(request, self._core)
             request = self._core.step(x0, x_ref, x_cop)
-        self._sync()
         if request == _mpc.NEED_RESCUE:
-            g, c = self._core.linear_term(), self.config
-            request = self._core.resume(*self._models.rescue(self.model, self._limits, None, g, c.eps_abs))
+            request = self._core.resume(*self.serve(request, self._core))
+        self.sync(self._core)
         if type(request) is not tuple:
             raise RuntimeError(f"Mpc.solve: the compiled step asked again ({request}) after its answer")
         return request
+
+    def serve(self, request: int, source) -> tuple | None:
+        """Answer the ``request`` of a step of this engine's core made by ``source`` (the core, or a
+        compiled loop stepping it: ``request()``, ``model_key()``, ``linear_term()``): NEED_MODEL
+        gives the model asked for (None: step again), NEED_RESCUE returns the exact solve
+        (status, U, iterations) to resume the step with."""
+        if request == _mpc.NEED_MODEL:
+            key, xi, ly = source.request()
+            if self._cop:
+                return self._give(key, self._models.on_grid(ly))
+            self._serial += 1
+            self._given = {k: m for k, m in self._given.items() if k == self._key}
+            return self._give(self._serial, self._models.at(xi, ly))
+        self.sync(source)
+        g, c = source.linear_term(), self.config
+        return self._models.rescue(self.model, self._limits, None, g, c.eps_abs)
 
     def _give(self, key: int, model: Model) -> None:
         hess, m = (model.hess, model.m) if model.finite else (np.full_like(model.hess, np.nan), model.m)
         self._core.set_model(key, model.xi, model.ly, hess, m)
         self._given[key] = model
 
-    def _sync(self) -> None:
-        key = self._core.model_key()
+    def sync(self, source) -> None:
+        """Follow the model in use after a step of ``source`` (see ``serve``)."""
+        key = source.model_key()
         if key != self._key:
             self._key, self.model = key, self._given.get(key)
 

@@ -523,9 +523,19 @@ static PyObject *Kernel_get_label(Kernel *self, void *closure) { return Py_NewRe
 
 static PyObject *Kernel_get_vectorised(Kernel *self, void *closure) { return PyBool_FromLong(self->batch != NULL); }
 
+/* The generated function itself, for compiled code that calls it (the closed loops): a capsule
+ * "wair.kernel" of the registry's wair_kernel, int (*)(const double **in, double **out). */
+static PyObject *Kernel_get_capsule(Kernel *self, void *closure) {
+    return PyCapsule_New((void *)self->fn, "wair.kernel", NULL);
+}
+
 static PyGetSetDef Kernel_getset[] = {
     {"label", (getter)Kernel_get_label, NULL, "The name error messages start with.", NULL},
     {"vectorised", (getter)Kernel_get_vectorised, NULL, "True if its batches run vectorised across states.", NULL},
+    {"capsule", (getter)Kernel_get_capsule, NULL,
+     "The generated function for compiled callers: a capsule 'wair.kernel' of int (*)(const double **in, "
+     "double **out), no checks (the caller's).",
+     NULL},
     {"signature", (getter)Kernel_get_signature, NULL,
      "Names and sizes of the inputs, their kinds ('real', 'step': > 0, 'count': a whole number 1..1e6), names and "
      "shapes of the outputs.",

@@ -31,12 +31,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control import _mpc
+from ..control.mpc import Mpc
 from ..dynamics.vlip import Vlip
-from .scenario import Scenario, cop_rule
+from . import _loop
+from .scenario import SPEED_ERROR_MAX, Scenario, cop_rule
 from .schema import LOG_COLUMNS
 from .summary import vlip_summary
 
-__all__ = ["LOG_COLUMNS", "Run", "Scenario", "simulate"]
+__all__ = ["LOG_COLUMNS", "LOOPS", "Run", "Scenario", "simulate"]
+
+#: The loops ``simulate`` runs: in C, or here (the reference).
+LOOPS = ("compiled", "python")
 
 
 @dataclass
@@ -59,12 +65,16 @@ def simulate(
     *,
     progress: Callable[[int, int], None] | None = None,
     record_qp: bool = False,
+    loop: str = "compiled",
     **overrides,
 ) -> Run:
     """Run ``scenario`` (default: the paper's), with keyword overrides of its fields.
 
     ``progress(done, total)`` is called about a hundred times, in MPC steps. ``record_qp`` keeps
-    each step's QP (``Mpc.qp()``) in ``Run.qps`` for reference solves and benchmarks.
+    each step's QP (``Mpc.qp()``) in ``Run.qps`` for reference solves and benchmarks. ``loop``:
+    "compiled" runs the loop in C (``wair.sim._loop``) when the MPC's engine is "compiled" and no
+    QP is recorded, else the loop here, in Python ("python", the reference; the same log, bit for
+    bit, but for the MPC's solve times).
     Raises ValueError on invalid inputs (before doing anything; a push too: the VLIP has no body);
     never on a run that fails: a failing QP is counted and falls back (see ``wair.control.mpc``),
     a diverged state stops the run, and the summary's verdict (``success``, ``failure``) says so.
@@ -79,19 +89,24 @@ def simulate(
         raise ValueError(
             "push_force: the VLIP plant has no body to push; expected (0, 0, 0) (the HROM plants take it)"
         )
+    if loop not in LOOPS:
+        raise ValueError(f"loop: expected one of {LOOPS}, got {loop!r}")
     wall0 = time.perf_counter()
     vlip = Vlip(scenario.husky_params())
-    log, stop, qps = _closed_loop(scenario, vlip, progress, record_qp)
+    ctrl = scenario.mpc(vlip)
+    if loop == "compiled" and ctrl.config.engine == "compiled" and not record_qp:
+        log, stop, qps = (*_compiled_loop(scenario, vlip, ctrl, progress), None)
+    else:
+        log, stop, qps = _closed_loop(scenario, vlip, ctrl, progress, record_qp)
     wall = time.perf_counter() - wall0
     summary = vlip_summary(scenario, log, vlip.params, wall, scenario.dt / scenario.substeps, stop)
     return Run(scenario, log, summary, qps)
 
 
 def _closed_loop(
-    scenario: Scenario, vlip: Vlip, progress: Callable[[int, int], None] | None, record_qp: bool
+    scenario: Scenario, vlip: Vlip, ctrl: Mpc, progress: Callable[[int, int], None] | None, record_qp: bool
 ) -> tuple[dict[str, np.ndarray], tuple[float, str] | None, list | None]:
-    """The loop: (log, stop (time, why) or None, the QPs if recorded)."""
-    ctrl = scenario.mpc(vlip)
+    """The loop (the reference): (log, stop (time, why) or None, the QPs if recorded)."""
     n, horizon, dt = scenario.steps, scenario.horizon, scenario.dt
     slope, stride = scenario.slope, scenario.stride
     nsub = scenario.substeps
@@ -153,3 +168,61 @@ def _closed_loop(
     log["fallback"] = np.array(fallback, dtype=object)
     log["relinearised"] = relin[:rows]
     return log, stop, qps
+
+
+def _compiled_loop(
+    scenario: Scenario, vlip: Vlip, ctrl: Mpc, progress: Callable[[int, int], None] | None
+) -> tuple[dict[str, np.ndarray], tuple[float, str] | None]:
+    """The loop of ``_closed_loop`` in C (``wair.sim._loop``): (log, stop (time, why) or None).
+    Python answers the MPC step's requests (a model, an exact solve) and reports the progress
+    after the same steps as the reference."""
+    n, nsub = scenario.steps, scenario.substeps
+    kernels = [vlip.kernel(name).capsule for name in ("vlip_com_accel", "vlip_thrust", "vlip_com_accel_rk4")]
+    run = _loop.VlipLoop(
+        ctrl._engine._core, *kernels, vlip.parameter_vector, scenario.reference_states(), n,
+        scenario.horizon, scenario.dt, scenario.dt / nsub, float(nsub), scenario.slope, scenario.stride,
+        scenario.divergence_bound, SPEED_ERROR_MAX, float(scenario.x0), scenario.initial_speed,
+    )  # fmt: skip
+    marks = [n] if progress is None else sorted({*range(1, n + 1, max(1, n // 100)), n})
+    for mark in marks:
+        if _advance(ctrl, run, mark) == _loop.STOP:
+            break
+        if progress is not None:
+            progress(mark, n)
+    ctrl._engine.sync(run)
+    log, stop = _compiled_log(scenario, run)
+    if stop is not None and progress is not None:
+        progress(n, n)
+    return log, stop
+
+
+def _advance(ctrl: Mpc, run: _loop.VlipLoop, until: int) -> int:
+    """Run the compiled loop ``run`` up to step ``until``, answering its MPC step's requests; the
+    outcome (``_loop.PAUSED``, ``END`` or ``STOP``)."""
+    outcome = run.run(until)
+    while outcome in (_loop.NEED_MODEL, _loop.NEED_RESCUE):
+        request = _mpc.NEED_MODEL if outcome == _loop.NEED_MODEL else _mpc.NEED_RESCUE
+        answer = ctrl._engine.serve(request, run)
+        if answer is not None and run.resume(*answer) == _loop.STOP:  # the rescued step finished
+            return _loop.STOP
+        outcome = run.run(until)
+    return outcome
+
+
+def _compiled_log(scenario: Scenario, run: _loop.VlipLoop) -> tuple[dict[str, np.ndarray], tuple | None]:
+    """The log and the stop of a finished compiled loop, as ``_closed_loop`` gives them."""
+    rows, code, stop_time = run.state()
+    num, solve_us, iterations, relin, status, fallback = run.log()
+    log = {name: num[:rows, j] for j, name in enumerate(LOG_COLUMNS[:11])}
+    log["solve_us"] = solve_us[:rows]
+    log["iterations"] = iterations[:rows]
+    log["status"] = np.array(_loop.STATUS_NAMES, dtype=object)[status[:rows]]
+    log["fallback"] = np.array(_loop.FALLBACK_NAMES, dtype=object)[fallback[:rows]]
+    log["relinearised"] = relin[:rows]
+    stop = None
+    if code == _loop.STOP_DIVERGED:
+        x, xdot, x_ref, xdot_ref = num[rows - 1, 1:5].tolist()
+        stop = (stop_time, scenario.diverged(x, xdot, x_ref, xdot_ref))
+    elif code == _loop.STOP_NOT_FINITE:
+        stop = (stop_time, "non-finite state")
+    return log, stop

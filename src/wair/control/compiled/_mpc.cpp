@@ -214,6 +214,11 @@ PyObject *VlipStep_request(VlipStep *self, PyObject *) {
     return Py_BuildValue("ldd", self->last.model_key, self->last.model_xi, self->last.model_lambda_y);
 }
 
+// The step's wair_mpc as a capsule "wair.mpc", for compiled callers through wair_mpc_api (wair_mpc.h).
+PyObject *VlipStep_handle(VlipStep *self, PyObject *) { return PyCapsule_New(self->mpc, "wair.mpc", nullptr); }
+
+const wair_mpc_api api = {wair_mpc_step, wair_mpc_resume, wair_mpc_linear_term, wair_status_name, wair_fallback_name};
+
 // The key of the model in use after the last step (-1: none).
 PyObject *VlipStep_model_key(VlipStep *self, PyObject *) { return PyLong_FromLong(self->last.model_key); }
 
@@ -290,6 +295,7 @@ PyMethodDef VlipStep_methods[] = {
     {"request", NOARGS(VlipStep_request), "request(): (key, xi, lambda_y) of the model asked for."},
     {"model_key", NOARGS(VlipStep_model_key), "model_key(): the key of the model in use (-1: none)."},
     {"linear_term", NOARGS(VlipStep_linear_term), "linear_term(): a copy of the last QP's g, or None."},
+    {"handle", NOARGS(VlipStep_handle), "handle(): the wair_mpc, a capsule for compiled callers (wair_mpc_api)."},
     {nullptr, nullptr, 0, nullptr}};
 
 PyTypeObject VlipStepType = {PyVarObject_HEAD_INIT(nullptr, 0)};
@@ -482,7 +488,9 @@ PyMODINIT_FUNC PyInit__mpc(void) {
     if (PyModule_AddObject(m, "VlipStep", reinterpret_cast<PyObject *>(&VlipStepType)) < 0 ||
         PyModule_AddObject(m, "DenseQp", reinterpret_cast<PyObject *>(&DenseQpType)) < 0 ||
         PyModule_AddIntConstant(m, "NEED_MODEL", WAIR_NEED_MODEL) < 0 ||
-        PyModule_AddIntConstant(m, "NEED_RESCUE", WAIR_NEED_RESCUE) < 0 || wair_add_hrom_step(m) < 0 ||
+        PyModule_AddIntConstant(m, "NEED_RESCUE", WAIR_NEED_RESCUE) < 0 ||
+        PyModule_AddObject(m, "API", PyCapsule_New(const_cast<wair_mpc_api *>(&api), "wair.control._mpc.API", nullptr)) < 0 ||
+        wair_add_hrom_step(m) < 0 ||
         wair_add_daqp_qp(m) < 0) {
         Py_DECREF(m);
         return nullptr;

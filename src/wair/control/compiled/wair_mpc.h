@@ -227,6 +227,20 @@ int wair_daqp_iterations(const wair_daqp *qp);
 const char *wair_status_name(int status);
 const char *wair_fallback_name(int fallback);
 
+/* The step's functions for compiled code of another Python extension module, which cannot link
+ * this one's: wair.control._mpc holds one of these in the capsule "wair.control._mpc.API"
+ * (PyCapsule_Import), and VlipStep.handle() gives a step's wair_mpc as a capsule "wair.mpc" (valid
+ * while the VlipStep lives). The closed loop of wair.sim._loop steps the MPC through it. */
+typedef struct wair_mpc_api {
+    int (*step)(wair_mpc *mpc, const double *x0, const double *x_ref, double x_cop, double *plan,
+                wair_mpc_result *out);
+    int (*resume)(wair_mpc *mpc, int status, const double *u, int iterations, double *plan,
+                  wair_mpc_result *out);
+    const double *(*linear_term)(const wair_mpc *mpc);
+    const char *(*status_name)(int status);
+    const char *(*fallback_name)(int fallback);
+} wair_mpc_api;
+
 #ifdef __cplusplus
 }
 #endif

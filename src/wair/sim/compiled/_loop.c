@@ -1,0 +1,233 @@
+/* wair.sim._loop: the Python binding of the compiled VLIP closed loop (vlip_loop.h).
+ *
+ * VlipLoop(step, accel, thrust, rk4, p, ref, steps, horizon, dt, h, substeps, slope, stride,
+ *          divergence_bound, speed_error_max, x0, xdot0): one run. `step` is the MPC's compiled
+ * step (wair.control._mpc.VlipStep; kept alive by the loop), `accel`, `thrust` and `rk4` the
+ * capsules "wair.kernel" of vlip_com_accel, vlip_thrust and vlip_com_accel_rk4 (Kernel.capsule), `p`
+ * the parameter vector and `ref` the reference states ((steps + horizon + 1, 2)), float64.
+ * run(until) and resume(status, u, iterations) return an outcome (the module's PAUSED, END, STOP,
+ * NEED_MODEL, NEED_RESCUE); request(), model_key() and linear_term() answer like VlipStep's; log()
+ * gives the log's arrays (all `steps` rows: the first `k` written); state() gives (k, stop, stop_time).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_20_API_VERSION
+#include <numpy/arrayobject.h>
+
+#include <string.h>
+
+#include "vlip_loop.h"
+
+static const wair_mpc_api *api;
+
+typedef struct {
+    PyObject_HEAD
+    wair_vlip_loop loop;
+    PyObject *step, *p, *ref;                 /* kept alive: the loop points into them */
+    PyObject *num, *solve_us, *iterations, *relinearised, *status, *fallback;
+    double *plan;
+} VlipLoop;
+
+/* A C-contiguous float64 copy of `obj` with `size` entries, or NULL (ValueError naming `what`). */
+static PyObject *doubles(PyObject *obj, npy_intp size, const char *what) {
+    PyObject *a = PyArray_FROMANY(obj, NPY_DOUBLE, 0, 0, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | NPY_ARRAY_ENSURECOPY);
+    if (a && PyArray_SIZE((PyArrayObject *)a) != size) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop: %s: expected %zd numbers", what, (Py_ssize_t)size);
+        Py_CLEAR(a);
+    }
+    return a;
+}
+
+/* The generated function in a capsule "wair.kernel" (wair.kernels' Kernel.capsule), or NULL (ValueError). */
+static wair_kernel kernel_of(PyObject *capsule, const char *what) {
+    if (!PyCapsule_IsValid(capsule, "wair.kernel")) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop: %s: expected a capsule 'wair.kernel' (a Kernel's capsule)", what);
+        return NULL;
+    }
+    return (wair_kernel)PyCapsule_GetPointer(capsule, "wair.kernel");
+}
+
+static PyObject *new_array(npy_intp rows, npy_intp cols, int type) {
+    npy_intp dims[2] = {rows, cols};
+    return PyArray_ZEROS(cols ? 2 : 1, dims, type, 0);
+}
+
+static void *data_of(PyObject *array) { return PyArray_DATA((PyArrayObject *)array); }
+
+static int VlipLoop_init(VlipLoop *self, PyObject *args, PyObject *kwargs) {
+    PyObject *step, *accel, *thrust, *rk4, *p, *ref;
+    wair_vlip_loop *l = &self->loop;
+    double x0, xdot0;
+    if (!PyArg_ParseTuple(args, "OOOOOOliddddddddd", &step, &accel, &thrust, &rk4, &p, &ref, &l->steps,
+                          &l->horizon, &l->dt, &l->h, &l->substeps, &l->slope, &l->stride, &l->divergence_bound,
+                          &l->speed_error_max, &x0, &xdot0))
+        return -1;
+    if (l->steps < 1 || l->horizon < 1) {
+        PyErr_SetString(PyExc_ValueError, "VlipLoop: expected steps >= 1 and horizon >= 1");
+        return -1;
+    }
+    PyObject *handle = PyObject_CallMethod(step, "handle", NULL);
+    l->mpc = handle ? PyCapsule_GetPointer(handle, "wair.mpc") : NULL;
+    Py_XDECREF(handle);
+    l->accel = l->mpc ? kernel_of(accel, "accel") : NULL;
+    l->thrust = l->accel ? kernel_of(thrust, "thrust") : NULL;
+    l->rk4 = l->thrust ? kernel_of(rk4, "rk4") : NULL;
+    if (!l->mpc || !l->rk4) return -1;
+    self->step = Py_NewRef(step);
+    self->p = PyArray_FROMANY(p, NPY_DOUBLE, 1, 1, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | NPY_ARRAY_ENSURECOPY);
+    self->ref = self->p ? doubles(ref, 2 * (l->steps + l->horizon + 1), "ref") : NULL;
+    self->num = new_array(l->steps, WAIR_VLIP_LOG_COLUMNS, NPY_DOUBLE);
+    self->solve_us = new_array(l->steps, 0, NPY_DOUBLE);
+    self->iterations = new_array(l->steps, 0, NPY_LONG);
+    self->relinearised = new_array(l->steps, 0, NPY_LONG);
+    self->status = new_array(l->steps, 0, NPY_INT);
+    self->fallback = new_array(l->steps, 0, NPY_INT);
+    self->plan = PyMem_Malloc(sizeof(double) * 2 * l->horizon);
+    if (!self->ref || !self->num || !self->solve_us || !self->iterations || !self->relinearised ||
+        !self->status || !self->fallback || !self->plan) {
+        if (!PyErr_Occurred()) PyErr_NoMemory();
+        return -1;
+    }
+    l->api = api;
+    l->p = data_of(self->p);
+    l->ref = data_of(self->ref);
+    l->num = data_of(self->num);
+    l->solve_us = data_of(self->solve_us);
+    l->iterations = data_of(self->iterations);
+    l->relinearised = data_of(self->relinearised);
+    l->status = data_of(self->status);
+    l->fallback = data_of(self->fallback);
+    l->plan = self->plan;
+    wair_vlip_loop_start(l, x0, xdot0);
+    return 0;
+}
+
+static void VlipLoop_dealloc(VlipLoop *self) {
+    Py_XDECREF(self->step);
+    Py_XDECREF(self->p);
+    Py_XDECREF(self->ref);
+    Py_XDECREF(self->num);
+    Py_XDECREF(self->solve_us);
+    Py_XDECREF(self->iterations);
+    Py_XDECREF(self->relinearised);
+    Py_XDECREF(self->status);
+    Py_XDECREF(self->fallback);
+    PyMem_Free(self->plan);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static PyObject *VlipLoop_run(VlipLoop *self, PyObject *arg) {
+    long until = PyLong_AsLong(arg);
+    if (until == -1 && PyErr_Occurred()) return NULL;
+    return PyLong_FromLong(wair_vlip_loop_run(&self->loop, until));
+}
+
+/* resume(status, u, iterations): status the name of the exact solve's status ("solved", "unsolved",
+ * "overflow"), u its 2 horizon entries. */
+static PyObject *VlipLoop_resume(VlipLoop *self, PyObject *args) {
+    const char *name;
+    PyObject *u_obj;
+    int iterations, code = -1;
+    if (!PyArg_ParseTuple(args, "sOi", &name, &u_obj, &iterations)) return NULL;
+    for (int s = 0; s < WAIR_STATUS_COUNT; s++)
+        if (strcmp(name, api->status_name(s)) == 0) code = s;
+    PyObject *u = doubles(u_obj, 2 * self->loop.horizon, "u");
+    if (!u) return NULL;
+    int outcome = code < 0 ? -1 : wair_vlip_loop_resume(&self->loop, code, data_of(u), iterations);
+    Py_DECREF(u);
+    if (outcome < 0) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop.resume: no step awaits a rescue, or no status %s", name);
+        return NULL;
+    }
+    return PyLong_FromLong(outcome);
+}
+
+static PyObject *VlipLoop_request(VlipLoop *self, PyObject *unused) {
+    const wair_mpc_result *r = &self->loop.res;
+    return Py_BuildValue("ldd", r->model_key, r->model_xi, r->model_lambda_y);
+}
+
+static PyObject *VlipLoop_model_key(VlipLoop *self, PyObject *unused) { return PyLong_FromLong(self->loop.res.model_key); }
+
+static PyObject *VlipLoop_linear_term(VlipLoop *self, PyObject *unused) {
+    const double *g = api->linear_term(self->loop.mpc);
+    if (!g) Py_RETURN_NONE;
+    PyObject *out = new_array(2 * self->loop.horizon, 0, NPY_DOUBLE);
+    if (out) memcpy(data_of(out), g, sizeof(double) * 2 * self->loop.horizon);
+    return out;
+}
+
+static PyObject *VlipLoop_log(VlipLoop *self, PyObject *unused) {
+    return PyTuple_Pack(6, self->num, self->solve_us, self->iterations, self->relinearised, self->status,
+                        self->fallback);
+}
+
+static PyObject *VlipLoop_state(VlipLoop *self, PyObject *unused) {
+    return Py_BuildValue("lid", self->loop.k, self->loop.stop, self->loop.stop_time);
+}
+
+static PyMethodDef VlipLoop_methods[] = {
+    {"run", (PyCFunction)VlipLoop_run, METH_O, "run(until): the steps up to `until`; the outcome."},
+    {"resume", (PyCFunction)VlipLoop_resume, METH_VARARGS, "resume(status, u, iterations): finish a rescued step."},
+    {"request", (PyCFunction)VlipLoop_request, METH_NOARGS, "request(): (key, xi, lambda_y) of the model asked for."},
+    {"model_key", (PyCFunction)VlipLoop_model_key, METH_NOARGS, "model_key(): the key of the model in use."},
+    {"linear_term", (PyCFunction)VlipLoop_linear_term, METH_NOARGS, "linear_term(): a copy of the last g, or None."},
+    {"log", (PyCFunction)VlipLoop_log, METH_NOARGS, "log(): (num, solve_us, iterations, relinearised, status, fallback)."},
+    {"state", (PyCFunction)VlipLoop_state, METH_NOARGS, "state(): (k, stop, stop_time)."},
+    {NULL, NULL, 0, NULL}};
+
+static PyTypeObject VlipLoopType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "wair.sim._loop.VlipLoop",
+    .tp_basicsize = sizeof(VlipLoop),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "One compiled VLIP closed loop (vlip_loop.h); see the module docstring.",
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)VlipLoop_init,
+    .tp_dealloc = (destructor)VlipLoop_dealloc,
+    .tp_methods = VlipLoop_methods,
+};
+
+/* cop_rule(x_com, x_cop, stride): the C COP rule, for the tests. */
+static PyObject *cop_rule(PyObject *module, PyObject *args) {
+    double x_com, x_cop, stride;
+    if (!PyArg_ParseTuple(args, "ddd", &x_com, &x_cop, &stride)) return NULL;
+    return PyFloat_FromDouble(wair_cop_rule(x_com, x_cop, stride));
+}
+
+static PyMethodDef module_methods[] = {
+    {"cop_rule", cop_rule, METH_VARARGS, "cop_rule(x_com, x_cop, stride): the COP rule in C (m)."},
+    {NULL, NULL, 0, NULL}};
+
+static PyModuleDef module_def = {PyModuleDef_HEAD_INIT, "wair.sim._loop",
+                                 "The compiled VLIP closed loop (vlip_loop.h).", -1, module_methods};
+
+/* name -> a tuple of `count` names from `name_of`. */
+static PyObject *names(const char *(*name_of)(int), int count) {
+    PyObject *out = PyTuple_New(count);
+    for (int i = 0; out && i < count; i++) PyTuple_SET_ITEM(out, i, PyUnicode_FromString(name_of(i)));
+    return out;
+}
+
+PyMODINIT_FUNC PyInit__loop(void) {
+    import_array();
+    api = PyCapsule_Import("wair.control._mpc.API", 0);
+    if (!api || PyType_Ready(&VlipLoopType) < 0) return NULL;
+    PyObject *m = PyModule_Create(&module_def);
+    if (!m) return NULL;
+    static const struct { const char *name; int value; } outcomes[] = {
+        {"PAUSED", WAIR_LOOP_PAUSED}, {"END", WAIR_LOOP_END}, {"STOP", WAIR_LOOP_STOP},
+        {"NEED_MODEL", WAIR_LOOP_NEED_MODEL}, {"NEED_RESCUE", WAIR_LOOP_NEED_RESCUE},
+        {"STOP_DIVERGED", WAIR_STOP_DIVERGED}, {"STOP_NOT_FINITE", WAIR_STOP_NOT_FINITE}};
+    for (size_t i = 0; i < sizeof outcomes / sizeof outcomes[0]; i++)
+        if (PyModule_AddIntConstant(m, outcomes[i].name, outcomes[i].value) < 0) goto fail;
+    if (PyModule_AddObject(m, "STATUS_NAMES", names(api->status_name, WAIR_STATUS_COUNT)) < 0 ||
+        PyModule_AddObject(m, "FALLBACK_NAMES", names(api->fallback_name, WAIR_FALLBACK_COUNT)) < 0)
+        goto fail;
+    Py_INCREF(&VlipLoopType);
+    if (PyModule_AddObject(m, "VlipLoop", (PyObject *)&VlipLoopType) < 0) goto fail;
+    return m;
+fail:
+    Py_DECREF(m);
+    return NULL;
+}

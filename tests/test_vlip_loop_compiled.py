@@ -1,0 +1,148 @@
+"""The VLIP closed loop in C (``wair.sim._loop``) against the loop in Python, its reference.
+
+The two run the same compiled MPC step and the same generated functions, so every column of the
+log but the MPC's solve times is equal bit for bit, and so are the stop, the summary and the
+progress reports: on the paper's run and on runs that take every other path of the loop (model
+requests, exact rescues, the fallbacks of infeasible bounds, a divergence stop, DAQP).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wair.control import _mpc
+from wair.sim import _loop
+from wair.sim.scenario import Scenario, cop_rule
+from wair.sim.vlip import simulate
+
+#: Runs over every path of the loop (name -> scenario overrides, a path each).
+CASES = {
+    "paper": {},
+    "steep": {"slope_deg": 60.0},
+    "horizon 10": {"horizon": 10},
+    "model requests": {"linearise_about": "state", "duration": 3.0},
+    "exact rescues": {"horizon": 60, "dt": 0.05},
+    "infeasible bounds": {"lambda_min": 250.0, "duration": 1.0},
+    "divergence stop": {"divergence_bound": 0.002, "tracking_bound": 0.001},
+    "fast reference": {"v_final": 3.0, "lambda_x_max": 5.0},
+    "zoh": {"discretisation": "zoh", "duration": 3.0},
+}
+
+
+def _run(loop: str, **overrides):
+    calls = []
+    run = simulate(loop=loop, progress=lambda done, total: calls.append((done, total)), **overrides)
+    return run, calls
+
+
+def _same_log(a: dict, b: dict) -> list[str]:
+    """The columns that differ (dtype or any bit), the solve times left out."""
+    assert a.keys() == b.keys()
+    return [k for k in b if k != "solve_us" and not (a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]))]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_the_compiled_loop_logs_what_the_reference_logs_bit_for_bit(case: str) -> None:
+    (fast, fast_calls), (ref, ref_calls) = _run("compiled", **CASES[case]), _run("python", **CASES[case])
+    assert _same_log(fast.log, ref.log) == []
+    assert fast_calls == ref_calls
+    timing = ("wall_time_s", "solve_time_us", "realtime_factor")
+    assert {k: v for k, v in fast.summary.items() if k not in timing} == {
+        k: v for k, v in ref.summary.items() if k not in timing
+    }
+    assert np.all(fast.log["solve_us"] > 0.0)
+
+
+def test_the_cases_take_the_paths_they_are_named_for() -> None:
+    """Each case runs what it is there for: else the equality above proves less than it says."""
+    assert set(simulate(**CASES["exact rescues"]).log["fallback"]) >= {"active_set"}
+    infeasible = simulate(**CASES["infeasible bounds"]).log
+    assert set(infeasible["status"]) == {"infeasible_bounds"} and set(infeasible["fallback"]) == {"hold"}
+    assert not simulate(**CASES["divergence stop"]).summary["completed"]
+    assert simulate(**CASES["model requests"]).log["relinearised"].sum() > 10
+
+
+def test_daqp_runs_the_same_loop_in_c(monkeypatch: pytest.MonkeyPatch) -> None:
+    """qp_solver "daqp" (the compiled step's other solver) through the compiled loop and the reference."""
+    import dataclasses
+
+    from wair.control.mpc import Mpc
+
+    original = Scenario.mpc
+    monkeypatch.setattr(
+        Scenario,
+        "mpc",
+        lambda self, vlip: Mpc.from_config(
+            vlip, dataclasses.replace(original(self, vlip).config, qp_solver="daqp")
+        ),
+    )
+    assert _same_log(simulate(loop="compiled").log, simulate(loop="python").log) == []
+
+
+def test_recording_the_qps_or_the_python_engine_runs_the_reference_loop() -> None:
+    run = simulate(record_qp=True, duration=0.5)
+    assert run.qps is not None and len(run.qps) == 50
+    assert _same_log(run.log, simulate(duration=0.5).log) == []
+
+
+def test_an_unknown_loop_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"loop: expected one of \('compiled', 'python'\), got 'fast'"):
+        simulate(loop="fast")
+
+
+@pytest.mark.parametrize("stride", [0.2, 0.01, 0.37, 10.0])
+def test_the_c_cop_rule_is_the_python_rule_bit_for_bit(stride: float) -> None:
+    rng = np.random.default_rng(7)
+    x_cop = rng.uniform(-50.0, 50.0, 3000)
+    ahead = np.concatenate(
+        [
+            rng.uniform(-3, 3, 1000) * stride,
+            rng.normal(0.0, 1e3, 1000),
+            (rng.integers(-8, 8, 1000) + 0.5) * stride,
+        ]
+    )
+    for x, c in zip((x_cop + ahead).tolist(), x_cop.tolist(), strict=True):
+        assert _loop.cop_rule(x, c, stride) == cop_rule(x, c, stride)
+    edges = [
+        0.5 * stride,
+        -0.5 * stride,
+        0.5 * stride * (1 + 1e-9) + 1e-12,
+        math.nextafter(0.5 * stride, 1.0),
+    ]
+    for edge in edges:
+        assert _loop.cop_rule(1.0 + edge, 1.0, stride) == cop_rule(1.0 + edge, 1.0, stride)
+
+
+def _loop_arguments(**changes) -> list:
+    s = Scenario(duration=0.1)
+    from wair.dynamics.vlip import Vlip
+
+    vlip = Vlip(s.husky_params())
+    core = s.mpc(vlip)._engine._core
+    caps = [vlip.kernel(n).capsule for n in ("vlip_com_accel", "vlip_thrust", "vlip_com_accel_rk4")]
+    args = {
+        "step": core, "accel": caps[0], "thrust": caps[1], "rk4": caps[2], "p": vlip.parameter_vector,
+        "ref": s.reference_states(), "steps": s.steps, "horizon": s.horizon, "dt": s.dt, "h": s.dt / 10,
+        "substeps": 10.0, "slope": s.slope, "stride": s.stride, "divergence_bound": 0.5,
+        "speed_error_max": 4.0, "x0": 0.0, "xdot0": 0.2,
+    }  # fmt: skip
+    args.update(changes)
+    return list(args.values())
+
+
+def test_the_loop_binding_refuses_what_it_cannot_run() -> None:
+    assert isinstance(_loop.VlipLoop(*_loop_arguments()), _loop.VlipLoop)
+    with pytest.raises(ValueError, match="ref: expected 32 numbers"):
+        _loop.VlipLoop(*_loop_arguments(ref=np.zeros((15, 2))))
+    with pytest.raises(ValueError, match="expected steps >= 1"):
+        _loop.VlipLoop(*_loop_arguments(steps=0))
+    with pytest.raises(ValueError, match="accel: expected a capsule 'wair.kernel'"):
+        _loop.VlipLoop(*_loop_arguments(accel=_mpc.API))
+    loop = _loop.VlipLoop(*_loop_arguments())
+    with pytest.raises(ValueError, match="no step awaits a rescue"):
+        loop.resume("solved", np.zeros(10), 1)
+    assert loop.run(10**9) == _loop.END and loop.state()[:2] == (10, 0)
+    assert _loop.STATUS_NAMES[0] == "solved" and _loop.FALLBACK_NAMES[2] == "plan"
