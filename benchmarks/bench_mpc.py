@@ -727,6 +727,28 @@ def hrom_qp_options() -> list[str]:
     return lines
 
 
+# ---------------------------------------------------------------------------------- 8. construction
+def construction(repeats: int = 50, target_ms: float = 1.5) -> list[str]:
+    """The wall time of building the paper's controller, ``Scenario().mpc(vlip)`` (the condensed QPs
+    of its whole lambda_y grid, built at construction): median and p99 of ``repeats`` builds."""
+    sc = Scenario()
+    vlip = wair.Vlip(sc.husky_params())
+    sc.mpc(vlip)  # the first build loads the kernels
+    ms = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        sc.mpc(vlip)
+        ms.append(1e3 * (time.perf_counter() - t0))
+    median, p99 = float(np.median(ms)), float(np.percentile(ms, 99))
+    return [
+        "## Building the controller (`Scenario().mpc(vlip)`, its lambda_y grid of condensed QPs included)",
+        "",
+        f"Median {median:.2f} ms, p99 {p99:.2f} ms over {repeats} builds "
+        f"(target: median <= {target_ms:g} ms: {'yes' if median <= target_ms else 'NO'}).",
+        "",
+    ]
+
+
 # ---------------------------------------------------------------------------------- main
 def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -828,6 +850,9 @@ def main() -> None:
         f"{ok(t['realtime'], 10.0 / wall)}).",
         "",
     ]
+
+    print("controller construction ...", flush=True)
+    lines += construction()
 
     print("horizon scaling ...", flush=True)
     rows = horizon_scaling()

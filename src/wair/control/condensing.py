@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+from itertools import repeat
 
 import numpy as np
 import scipy.sparse as sps
 
-from ..dynamics.vlip import Vlip, discretise_affine, zoh
+from ..dynamics.vlip import Vlip, discretise_affine, discretise_stack, zoh
 from .qp import SOLVED, QpData, solve_exact
 
 
@@ -140,73 +142,91 @@ class Condensing:
         for k in range(n):
             p_hold[2 * k, 2 * k] = k_hold
             p_hold[2 * k, 2 * k + 1] = -0.5 * dt * k_hold
-        rp = self.r[:, None] * p_hold
+        self._rp = rp = self.r[:, None] * p_hold
         self._neg_rp = -rp
-        # Block (i, j) of the condensed H is F^(i-j) G for j <= i; index 0 picks the zero block.
+        # Block (i, j) of the condensed H is F^(i-j) G for j <= i, taken from the flat stack of the
+        # 2x3 blocks [0, 0], F^0 [G, gd], F^1 [G, gd], ... by entry (block 0: the zero block).
         i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-        self._block_index = np.where(j <= i, i - j + 1, 0)
+        block = np.where(j <= i, i - j + 1, 0)[:, None, :, None]
+        row, col = np.arange(2)[None, :, None, None], np.arange(2)[None, None, None, :]
+        self._h_entries = (6 * block + 3 * row + col).reshape(nu, nu)
         self._eye2 = np.eye(2)
+        self._diag_r = np.diag(self.r)
         self._lower = np.kron(np.tril(np.ones((n, n))), np.eye(2))  # block lower-triangular ones
         # d(w)/d(x_cop) on the COP-frame quantities: -1 on x_0's position and on each reference position.
         self._cop_shift = np.zeros(nu + 2)
         self._cop_shift[0 : nu + 2 : 2] = -1.0
-        # Uncondensed: U = [inputs, states]; g = [-R U_hold, -Q Z_ref] in the COP frame, constant in w.
+
+    @cached_property
+    def sparse_map(self) -> np.ndarray:
+        """Uncondensed: U = [inputs, states]; g = [-R U_hold, -Q Z_ref] in the COP frame = M w, M
+        constant in w (2 nu x (nu + 4)); built on first use, like the other pieces of that form."""
+        nu = 2 * self.horizon
         e = np.zeros(nu)
         e[0::2] = 1.0
         m = np.zeros((2 * nu, nu + 4))
-        m[:nu, 2 : 2 + nu] = -rp
-        m[:nu, 2 + nu] = rp @ e
+        m[:nu, 2 : 2 + nu] = -self._rp
+        m[:nu, 2 + nu] = self._rp @ e
         m[nu:, 2 : 2 + nu] = -np.diag(self.q)
         m[nu:, 2 + nu] = self.q * e
-        self.sparse_map = m
-        self.sparse_hessian = sps.diags(np.concatenate([self.r, self.q])).tocsc()
-        # The structure of the dynamics rows (every entry of their 2x2 blocks, zero or not), so
-        # that every model's A_eq has one sparsity pattern: ProxSuite's sparse update keeps the
-        # pattern of its init and drops entries outside it (measured: a re-linearised model whose
-        # B gained a nonzero was solved with the old one, u_0 off by 0.4 N, status "solved").
+        return m
+
+    @cached_property
+    def sparse_hessian(self) -> sps.csc_matrix:
+        """The uncondensed QP's Hessian, diag(R, Q) (CSC)."""
+        return sps.diags(np.concatenate([self.r, self.q])).tocsc()
+
+    @cached_property
+    def _structure(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, columns) of the dynamics rows' structure (every entry of their 2x2 blocks, zero or
+        not), so that every model's A_eq has one sparsity pattern: ProxSuite's sparse update keeps the
+        pattern of its init and drops entries outside it (measured: a re-linearised model whose B
+        gained a nonzero was solved with the old one, u_0 off by 0.4 N, status "solved")."""
+        n = self.horizon
+        nu = 2 * n
         structure = np.zeros((nu, 2 * nu), dtype=bool)
         for k in range(n):
             structure[2 * k : 2 * k + 2, 2 * k : 2 * k + 2] = True
             structure[2 * k : 2 * k + 2, nu + 2 * k : nu + 2 * k + 2] = True
             if k > 0:
                 structure[2 * k : 2 * k + 2, nu + 2 * k - 2 : nu + 2 * k] = True
-        self._structure = np.nonzero(structure)
+        return np.nonzero(structure)
 
     def dense(self, f: np.ndarray, g: np.ndarray, gd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Hessian and linear-term map (Hess, M) of the condensed QP of x_{k+1} = F x_k + G u_k + gd.
 
-        Works on one model or on a stack of K (leading axis: F (K, 2, 2), G (K, 2, 2), gd (K, 2)).
+        Works on one model or on a stack of K (leading axis: F (K, 2, 2), G (K, 2, 2), gd (K, 2)),
+        a model's the same bits either way (elementwise operations, and NumPy's stacked matmul is
+        one BLAS call per matrix).
         """
         n = self.horizon
         nu = 2 * n
+        lead = np.shape(f)[:-2]
         # Powers of the 2x2 F by Cayley-Hamilton, F^2 = tr F F - det F I, so F^k = a_k I + b_k F
         # with a scalar recursion: O(N) scalars instead of N matrix products.
         tr = f[..., 0, 0] + f[..., 1, 1]
-        det = f[..., 0, 0] * f[..., 1, 1] - f[..., 0, 1] * f[..., 1, 0]
-        ab = np.empty((2, n + 1, *np.shape(tr)))
+        neg_det = -(f[..., 0, 0] * f[..., 1, 1] - f[..., 0, 1] * f[..., 1, 0])
+        ab = np.empty((2, *lead, n + 1, 1, 1))
         a, b = np.ones_like(tr), np.zeros_like(tr)
         for k in range(n + 1):
-            ab[0, k], ab[1, k] = a, b
-            a, b = -det * b, a + tr * b
-        ab = np.moveaxis(ab, 1, -1)[..., None, None]  # (2, [K,] n+1, 1, 1)
-        pw = ab[0] * self._eye2 + ab[1] * f[..., None, :, :]  # F^0 .. F^N
+            ab[0, ..., k, 0, 0], ab[1, ..., k, 0, 0] = a, b
+            a, b = neg_det * b, a + tr * b
+        w = ab[0, ..., 1:, :, :] * self._eye2 + ab[1, ..., 1:, :, :] * f[..., None, :, :]  # F^1 .. F^N
         ga = np.concatenate([g, gd[..., :, None]], axis=-1)  # [G, gd]
         fga = (f @ ga)[..., None, :, :]
         fg = ab[0, ..., :n, :, :] * ga[..., None, :, :] + ab[1, ..., :n, :, :] * fga  # F^k [G, gd]
-        blocks = np.zeros((*fg.shape[:-3], n + 1, 2, 2))
-        blocks[..., 1:, :, :] = fg[..., :2]  # block 0 stays zero
-        lead = blocks.shape[:-3]
-        hc = np.moveaxis(blocks[..., self._block_index, :, :], -3, -2).reshape(*lead, nu, nu)
-        v = fg[..., 2].reshape(*lead, nu, 1)
+        fg = np.concatenate([np.zeros((*lead, 1, 2, 3)), fg], axis=-3)  # after the zero block
+        hc = np.take(fg.reshape(*lead, 6 * n + 6), self._h_entries, axis=-1)
+        v = fg[..., 1:, :, 2].reshape(*lead, nu, 1)
         v = (self._lower @ v)[..., 0]  # V_k = sum_{j<k} F^j gd
         hq = np.swapaxes(hc, -1, -2) * self.q  # H' Q
         hess = hq @ hc
-        hess += np.diag(self.r)
+        hess += self._diag_r
         # g = H'Q (W xi_0 + V - Z_ref) - R U_hold(Z_ref) with xi_0 = x_0 - [x_cop, 0] and the
         # COP-frame Z_ref = Z_ref - x_cop [1, 0, 1, 0, ...]: g = M [x_0, Z_ref, x_cop, 1].
         m = np.empty((*lead, nu, nu + 4))
-        m[..., 0:2] = hq @ pw[..., 1:, :, :].reshape(*lead, nu, 2)  # H'Q W, W = [F; F^2; ...; F^N]
-        m[..., 2 : 2 + nu] = self._neg_rp - hq
+        m[..., 0:2] = hq @ w.reshape(*lead, nu, 2)  # H'Q W, W = [F; F^2; ...; F^N]
+        np.subtract(self._neg_rp, hq, out=m[..., 2 : 2 + nu])
         m[..., 2 + nu] = m[..., : 2 + nu] @ self._cop_shift
         m[..., 3 + nu] = (hq @ v[..., None])[..., 0]
         return hess, m
@@ -285,22 +305,33 @@ class PredictionModels:
         return int(round(lambda_y / self.grid))
 
     def build_grid(self, keys) -> None:
-        """The models of the grid points ``keys``, condensed in one batch."""
+        """The models of the grid points ``keys``, linearised, discretised and condensed in one batch:
+        bit for bit those of ``at(0.0, key * grid)``."""
         keys = list(keys)
         if not keys:
             return
+        ly = np.array(keys, dtype=float) * self.grid
         with np.errstate(over="ignore", invalid="ignore"):
-            fggd = [self.discretise(np.zeros(2), np.array([0.0, k * self.grid])) for k in keys]
-            if self.dense:
-                f, g, gd = (np.array([m[i] for m in fggd]) for i in range(3))
-                hs, ms = self.condensing.dense(f, g, gd)
-            for i, key in enumerate(keys):
-                model = Model(fggd[i], 0.0, key * self.grid)
-                if self.dense:
-                    model.hess, model.m = hs[i], ms[i]
-                else:
+            f, g, gd = self._discretise_stack(ly)
+            if not self.dense:
+                for key, ly_k, *fggd in zip(keys, ly.tolist(), f, g, gd):
+                    model = Model(tuple(fggd), 0.0, ly_k)
                     self._fill_sparse(model)
-                self._grid[key] = _checked(model)
+                    self._grid[key] = _checked(model)
+                return
+            hs, ms = self.condensing.dense(f, g, gd)
+            finite = _finite_rows(f, g, gd, hs, ms)
+        models = list(map(Model, zip(f, g, gd), repeat(0.0), ly.tolist(), hs, ms))
+        for i in np.flatnonzero(~finite):
+            models[i].finite = False
+        self._grid.update(zip(keys, models))
+
+    def _discretise_stack(self, ly: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``discretise`` about the COP-frame origin at each normal force of ``ly`` (N), stacked."""
+        u = np.zeros((len(ly), 2))
+        u[:, 1] = ly
+        a, b, c = self.vlip.linearise(np.zeros((len(ly), 2)), u, 0.0)  # COP frame: x_cop = 0
+        return discretise_stack(a, b, c, self.dt, self.discretisation)
 
     def start(self, lambda_min: float, top: float | None, cop: bool) -> Model:
         """The first model (about the COP-frame origin at ``lambda_min``, N); with ``top`` (N), the
@@ -367,3 +398,11 @@ def _checked(model: Model) -> Model:
     parts = (*model.fggd, model.hess, model.m, model.a, model.b, model.mb)
     model.finite = all(np.isfinite(p).all() for p in parts if p is not None)
     return model
+
+
+def _finite_rows(*stacks: np.ndarray) -> np.ndarray:
+    """Whether each model of the ``stacks`` (leading axis: the model) is finite in all of them."""
+    finite = np.ones(len(stacks[0]), dtype=bool)
+    for stack in stacks:
+        finite &= np.isfinite(stack).reshape(len(stack), -1).all(axis=1)
+    return finite

@@ -31,7 +31,7 @@ The QP (decision variable U = [u_0, ..., u_{N-1}], N = ``horizon``)::
   is then at most (s/2)(dlambda + grid/2)/(m y0), 0.17 m/s^2 with the defaults (measured: the
   tracking is the same as re-linearising every step).
   As the model is a function of lambda_y,lin alone, the condensed QP of every grid point is
-  built once (at construction for horizons up to ``SMALL_HORIZON``, about 4 ms; else on first
+  built once (at construction for horizons up to ``SMALL_HORIZON``, about 1 ms, in one batch; else on first
   use) and re-linearising costs a Hessian update in the solver only. ``linearise_about="state"``
   linearises about the current state and last force instead, without a cache, and also
   re-linearises when the COM has moved ``relinearise_dx`` (m) from the point (measured on the
@@ -185,7 +185,7 @@ class Mpc:
         )
         cop = c.linearise_about == "cop"
         # In "cop" mode the models of up to 400 grid points from lambda_min are built at once
-        # (about 4 ms) for horizons up to SMALL_HORIZON, else on first use.
+        # (about 1 ms, one batch) for horizons up to SMALL_HORIZON, else on first use.
         prebuild = cop and n <= SMALL_HORIZON and not c.infeasible
         top = min(c.lambda_y_max, c.lambda_min + 400 * c.lambda_grid) if prebuild else None
         if not models.start(c.lambda_min, top, cop).finite:

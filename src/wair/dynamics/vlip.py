@@ -60,6 +60,13 @@ def _affine_model(a: object, b: object, c: object) -> tuple[np.ndarray, np.ndarr
     return a, b, c
 
 
+def _euler(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """F = I + A dt, G = B dt, g = c dt of one model or of a stack of them (leading axis)."""
+    return np.eye(a.shape[-1]) + a * dt, b * dt, c * dt
+
+
 def discretise_affine(
     a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float, method: str = "euler"
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -79,9 +86,8 @@ def discretise_affine(
         raise ValueError(f"method: expected one of {DISCRETISATIONS}, got {method!r}")
     dt = time_step(dt)
     a, b, c = _affine_model(a, b, c)
-    n = a.shape[0]
     if method == "euler":
-        return _finite_result(method, dt, (np.eye(n) + a * dt, b * dt, c * dt))
+        return _finite_result(method, dt, _euler(a, b, c, dt))
     f, phi = zoh_series(a, dt)
     with np.errstate(over="ignore", invalid="ignore"):
         return _finite_result(method, dt, (f, phi @ b, phi @ c))
@@ -95,6 +101,7 @@ def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndar
     faster than ``wair.discretise_affine(..., "zoh")``'s NumPy series on 2x2 arrays; the
     tests hold the two together to 1e-12. Hot path (the MPC's re-linearisations): ``a`` is checked
     only for finiteness here, and like ``discretise_affine`` a result that overflows is refused.
+    ``discretise_stack`` gives the same bits for a stack of models (the MPC's grid) in one call.
     """
     if a.shape != (2, 2):
         raise ValueError(f"zoh: expected a 2x2 A, got {a.shape}")
@@ -129,6 +136,67 @@ def zoh(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndar
         raise _overflow("zoh", dt)
     phi = np.array([[q00, q01], [q10, q11]])
     return _finite_result("zoh", dt, (np.array([[f00, f01], [f10, f11]]), phi @ b, phi @ c))
+
+
+def discretise_stack(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float, method: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(F, G, g) stacks of K two-state models xdot = A x + B u + c (A (K, 2, 2), B (K, 2, m),
+    c (K, 2), float64) over ``dt`` (s) by ``method``: bit for bit ``discretise_affine``'s "euler"
+    and ``zoh``'s "zoh" of each model in turn, and their refusal of the first model they refuse."""
+    if method not in DISCRETISATIONS:
+        raise ValueError(f"method: expected one of {DISCRETISATIONS}, got {method!r}")
+    if a.ndim != 3 or a.shape[1:] != (2, 2) or b.shape[:2] != a.shape[:2] or c.shape != a.shape[:2]:
+        shapes = f"{a.shape}, {b.shape}, {c.shape}"
+        raise ValueError(f"a, b, c: expected shapes (K, 2, 2), (K, 2, m), (K, 2), got {shapes}")
+    dt = time_step(dt)
+    with np.errstate(over="ignore", invalid="ignore"):
+        if method == "zoh":
+            return _zoh_stack(a, b, c, dt)
+        for name, value in (("a", a), ("b", b), ("c", c)):
+            if not np.isfinite(value).all():
+                raise ValueError(f"{name}: expected finite real numbers, got {value.dtype} {value.shape[1:]}")
+        return _finite_result(method, dt, _euler(a, b, c, dt))
+
+
+def _zoh_stack(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
+    """``zoh`` of K models at once, entry by entry the same IEEE operations in the same order, on
+    (2, 2, K) arrays (the models last): a 2x2 product X Y as X[:, 0] Y[0] + X[:, 1] Y[1]
+    (broadcast); each model doubles its own number of times."""
+    m = np.moveaxis(a * dt, 0, -1).copy()
+    bad = ~np.isfinite(m[0, 0] + m[0, 1] + m[1, 0] + m[1, 1])
+    m[:, :, bad] = 0.0  # refused below; keeps the scaling loop finite
+    h, squarings = np.full(len(a), dt), np.zeros(len(a), dtype=int)
+    while (big := np.abs(m).sum(axis=1).max(axis=0) > 0.5).any():
+        m[:, :, big] *= 0.5
+        h[big] *= 0.5
+        squarings += big
+    # P = I + M/2 (I + M/3 (I + ...)), 14 terms (zoh's Horner).
+    p, m0, m1 = np.broadcast_to(np.eye(2)[:, :, None], m.shape), m[:, 0:1], m[:, 1:2]
+    for k in range(15, 1, -1):
+        p = m0 * p[0:1] + m1 * p[1:2]
+        p /= k
+        p[0, 0] += 1.0
+        p[1, 1] += 1.0
+    f = m0 * p[0:1]  # e^{A h} = I + M P, on the diagonal (1 + M[:, 0] P[0]) + M[:, 1] P[1]
+    f[0, 0] += 1.0
+    f[1, 1] += 1.0
+    f += m1 * p[1:2]
+    q = h * p
+    for s in range(squarings.max(initial=0)):  # doubling (zoh's), of the models still to double
+        on = squarings > s
+        fo, qo = f[:, :, on], q[:, :, on]
+        q[:, :, on] = qo + fo[:, 0:1] * qo[0:1] + fo[:, 1:2] * qo[1:2]
+        f[:, :, on] = fo[:, 0:1] * fo[0:1] + fo[:, 1:2] * fo[1:2]
+    f, q = np.ascontiguousarray(np.moveaxis(f, -1, 0)), np.ascontiguousarray(np.moveaxis(q, -1, 0))
+    g, gd = q @ b, (q @ c[:, :, None])[:, :, 0]
+    finite = [np.isfinite(x).reshape(len(x), -1).all(axis=1) for x in (f, q, g, gd)]
+    refused = np.flatnonzero(bad | ~np.logical_and.reduce(finite))
+    if refused.size and bad[refused[0]]:
+        raise ValueError(f"zoh: expected a finite A dt, got A = {a[refused[0]].tolist()}, dt = {dt!r}")
+    if refused.size:
+        raise _overflow("zoh", dt)
+    return f, g, gd
 
 
 class Vlip(Compiled):
