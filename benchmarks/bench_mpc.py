@@ -9,7 +9,8 @@ All on the paper's scenario (``wair.simulate()``: 40 deg, mu 0.5, horizon 5, dt 
    DAQP on the same QPs and ProxSuite's dense solver (wair's ``ProxQp``, the reference's call);
    the medians over ``PASSES`` passes of each pass's median and 99th percentile; the same with
    ``qp_solver="daqp"`` (DAQP compiled, warm-started) through Python and in C, and DAQP compiled
-   alone, warm and cold. Then the closed loop's wall time with either engine and solver.
+   alone, warm and cold. Then the closed loop's wall time with either engine, solver and loop
+   (the loop in C, ``wair.sim._loop``, the default, or its Python reference).
 
 1. The recorded QP sequence: the 1000 QPs of that run (``record_qp=True``), with their exact
    solutions from quadprog (a dual active-set method, exact to rounding on these small
@@ -320,22 +321,43 @@ def side_by_side(run, qps, exact: np.ndarray, relin: np.ndarray) -> list[str]:
         "compiled step.",
         "",
     ]
-    print("closed loop with either engine ...", flush=True)
-    lines += [
-        "| closed loop (`wair.simulate()`, 10 s) | wall time (ms, median of 9) | x real time |",
-        "| --- | ---: | ---: |",
+    print("closed loop with either engine, solver and loop ...", flush=True)
+    return lines + closed_loops(t["realtime"])
+
+
+def closed_loops(target: float) -> list[str]:
+    """``wair.simulate()``'s wall time (its ``summary["wall_time_s"]``: the robot, the MPC with its
+    model grid and the loop) by engine, solver and loop, and the set-up alone (the robot and the MPC)."""
+    lines = [
+        "| closed loop (`wair.simulate()`, 10 s) | wall (ms, median of 9) | x real time | set-up (ms) |",
+        "| --- | ---: | ---: | ---: |",
     ]
-    for engine, solver in (("python", "proxsuite"), ("compiled", "proxsuite"), ("compiled", "daqp")):
+    cases = [
+        ("python", "proxsuite", "python"),
+        ("compiled", "proxsuite", "python"),
+        ("compiled", "proxsuite", "compiled"),
+        ("compiled", "daqp", "python"),
+        ("compiled", "daqp", "compiled"),
+    ]
+    for engine, solver, loop in cases:
         with engine_of_scenarios(engine, solver):
-            walls = [simulate().summary["wall_time_s"] for _ in range(PASSES)]
+            walls = [simulate(loop=loop).summary["wall_time_s"] for _ in range(PASSES)]
+            setup = []
+            for _ in range(PASSES):
+                t0 = time.perf_counter()
+                scenario = wair.Scenario()
+                scenario.mpc(wair.Vlip(scenario.husky_params()))
+                setup.append(time.perf_counter() - t0)
         wall = float(np.median(walls))
-        lines.append(f'| engine "{engine}", qp_solver "{solver}" | {1e3 * wall:.1f} | {10.0 / wall:.0f} |')
+        name = f'engine "{engine}", qp_solver "{solver}", loop "{loop}"'
+        lines.append(f"| {name} | {1e3 * wall:.2f} | {10.0 / wall:.0f} | {1e3 * np.median(setup):.2f} |")
     lines += [
         "",
-        f"Target (issue 12): >= {t['realtime']:g}x real time: the loop's own Python per step (the plant, "
-        "the log) is the rest of it.",
+        f'Target (issue 12): >= {target:g}x real time. The loop "compiled" (the default: '
+        '`wair.sim._loop`) runs the steps in C; "python" is its reference (the same log, bit for bit).',
         "",
     ]
+    return lines
     return lines
 
 

@@ -29,6 +29,7 @@ CASES = {
     "divergence stop": {"divergence_bound": 0.002, "tracking_bound": 0.001},
     "fast reference": {"v_final": 3.0, "lambda_x_max": 5.0},
     "zoh": {"discretisation": "zoh", "duration": 3.0},
+    "chunks of 1000 steps": {"duration": 25.0, "linearise_about": "state"},
 }
 
 
@@ -86,6 +87,11 @@ def test_recording_the_qps_or_the_python_engine_runs_the_reference_loop() -> Non
     run = simulate(record_qp=True, duration=0.5)
     assert run.qps is not None and len(run.qps) == 50
     assert _same_log(run.log, simulate(duration=0.5).log) == []
+
+
+def test_without_progress_the_loop_returns_to_python_every_chunk_and_logs_the_same() -> None:
+    long = {"duration": 25.0, "linearise_about": "state"}
+    assert _same_log(simulate(**long).log, simulate(loop="python", **long).log) == []
 
 
 def test_an_unknown_loop_is_refused() -> None:

@@ -43,6 +43,8 @@ __all__ = ["LOG_COLUMNS", "LOOPS", "Run", "Scenario", "simulate"]
 
 #: The loops ``simulate`` runs: in C, or here (the reference).
 LOOPS = ("compiled", "python")
+#: The compiled loop's steps between returns to Python (where a signal, Ctrl-C, is handled).
+CHUNK = 1000
 
 
 @dataclass
@@ -183,11 +185,12 @@ def _compiled_loop(
         scenario.horizon, scenario.dt, scenario.dt / nsub, float(nsub), scenario.slope, scenario.stride,
         scenario.divergence_bound, SPEED_ERROR_MAX, float(scenario.x0), scenario.initial_speed,
     )  # fmt: skip
-    marks = [n] if progress is None else sorted({*range(1, n + 1, max(1, n // 100)), n})
-    for mark in marks:
+    # Back to Python at the reference's progress reports, and at least every CHUNK steps (Ctrl-C).
+    reports = {*range(1, n + 1, max(1, n // 100)), n} if progress is not None else set()
+    for mark in sorted(reports | {*range(CHUNK, n, CHUNK), n}):
         if _advance(ctrl, run, mark) == _loop.STOP:
             break
-        if progress is not None:
+        if mark in reports:
             progress(mark, n)
     ctrl._engine.sync(run)
     log, stop = _compiled_log(scenario, run)
