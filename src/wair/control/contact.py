@@ -153,20 +153,22 @@ class ForceDistribution:
         force = np.asarray(force, dtype=float)
         if feet.shape[0] != self.n_feet or feet.ndim != 2 or feet.shape[1] < 1:
             raise ValueError(f"feet: expected shape ({self.n_feet}, 2 or 3), got {feet.shape}")
-        if force.shape != (3,) or not np.all(np.isfinite(force)):
+        f = force.tolist() if force.shape == (3,) else None
+        if f is None or not all(map(math.isfinite, f)):  # floats: NumPy is slow on a few numbers
             raise ValueError(f"force: expected 3 finite numbers (N, slope frame), got {force!r}")
-        if not np.isfinite(x_cop) or not np.all(np.isfinite(feet)):
+        if not (math.isfinite(x_cop) and all(map(math.isfinite, feet.ravel().tolist()))):
             raise ValueError("feet and x_cop: expected finite positions in m")
         with self._lock:  # one QP object: calls from several threads take turns
-            return self._solve(feet, force, float(x_cop))
+            return self._solve(feet, [*f, 0.0], float(x_cop))
 
-    def _solve(self, feet: np.ndarray, force: np.ndarray, x_cop: float) -> Distribution:
+    def _solve(self, feet: np.ndarray, rhs: list[float], x_cop: float) -> Distribution:
+        """``solve`` of checked inputs; ``rhs``: the equalities' right-hand side [F (3, N, S), 0]."""
         t0 = time.perf_counter_ns()
         nf = 3 * self.n_feet
         a = self._a
         qp = self._qp
-        b = np.array([force[0], force[1], force[2], 0.0])
-        key = (tuple(feet[:, 0].tolist()), float(x_cop))
+        b = np.array(rhs)
+        key = (tuple(feet[:, 0].tolist()), x_cop)
         if key != self._key:  # new stance: new weights and COP row; else only b changes
             self._key = key
             shares = np.maximum(self.normal_split(feet[:, 0], 1.0, x_cop), 1e-3)
@@ -295,11 +297,11 @@ class ThrustAllocator:
         u_des = np.asarray(u_des, dtype=float)
         if b.shape != (6, 12) or u_des.shape != (6,):
             raise ValueError(f"thrust_map (6, 12) and u_des (6,) expected, got {b.shape}, {u_des.shape}")
-        if not (np.isfinite(b).all() and np.isfinite(u_des).all()):
+        if not (np.isfinite(b).all() and _finite(u_des)):
             raise ValueError("thrust_map and u_des: expected finite numbers")
         if rotations is not None:
             rotations = np.asarray(rotations, dtype=float)
-            if rotations.shape != (4, 3, 3) or not np.isfinite(rotations).all():
+            if rotations.shape != (4, 3, 3) or not _finite(rotations):
                 raise ValueError(f"rotations: expected (4, 3, 3) finite fan rotations, got {rotations.shape}")
         elif not self.free_direction:
             raise ValueError("rotations: body-fixed fans need their fan rotations (Hrom.fan_rotations)")
@@ -318,10 +320,14 @@ class ThrustAllocator:
                 else FanCone.angles(np.matmul(forces[:, None, :], rotations)[:, 0, :])
             )
         else:
-            thrusts, status, iterations, needed = self._cones(b, u_des, need, need_norms, fast_path)
-            norms = np.sqrt((thrusts * thrusts).sum(axis=1))
+            need_angles = self.cone.angles(need)
+            thrusts, status, iterations, needed = self._cones(
+                b, u_des, need, need_norms, need_angles, fast_path
+            )
+            closed = thrusts is need  # the closed form: its norms and angles are the need's
+            norms = need_norms if closed else np.sqrt((thrusts * thrusts).sum(axis=1))
             forces = np.matmul(rotations, thrusts[:, :, None])[:, :, 0]
-            angles = self.cone.angles(thrusts)
+            angles = need_angles if closed else self.cone.angles(thrusts)
         residual = u_des - b @ thrusts.ravel()
         saturated = self._short(residual)
         elapsed = (time.perf_counter_ns() - t0) * 1e-3
@@ -341,12 +347,13 @@ class ThrustAllocator:
 
     def _short(self, residual: np.ndarray) -> bool:
         """The residual (6) beyond ``tol``: N, and N m x 10 (at a 0.1 m lever)."""
-        return bool(max(np.abs(residual[:3]).max(), 10.0 * np.abs(residual[3:]).max()) > self.tol)
+        r = [abs(v) for v in residual.tolist()]  # floats: NumPy is slow on six numbers
+        return max(nan_max(r[:3]), 10.0 * nan_max(r[3:])) > self.tol
 
     def _ball(self, b, u_des, need, need_norms, fast_path) -> tuple[np.ndarray, np.ndarray, str, int, float]:
         """Free-direction fans: the closed form or the QP, scaled onto the ball; (forces, norms,
         status, iterations, needed)."""
-        f_max, needed = self.f_max, float(need_norms.max())
+        f_max, needed = self.f_max, nan_max(need_norms.tolist())
         if fast_path and needed <= f_max:
             forces, status, iterations = need, "min_norm", 0
         else:
@@ -359,11 +366,14 @@ class ThrustAllocator:
         self._qp.remember(forces, norms)
         return forces, norms, status, iterations, needed
 
-    def _cones(self, b, u_des, need, need_norms, fast_path) -> tuple[np.ndarray, str, int, float]:
-        """Body-fixed fans: the closed form if inside the cones, else the QPs, clipped into the set."""
+    def _cones(
+        self, b, u_des, need, need_norms, need_angles, fast_path
+    ) -> tuple[np.ndarray, str, int, float]:
+        """Body-fixed fans: the closed form (``need``, its ``need_norms`` and ``need_angles``) if
+        inside the cones, else the QPs, clipped into the set."""
         cone, f_max = self.cone, self.f_max
-        inside = bool(cone.angles(need).max() <= cone.modelled)
-        needed = float(need_norms.max())
+        inside = nan_max(need_angles.tolist()) <= cone.modelled
+        needed = nan_max(need_norms.tolist())
         if inside and fast_path and needed <= f_max:
             return need, "min_norm", 0, needed
         iterations = 0
@@ -376,6 +386,17 @@ class ThrustAllocator:
                 return cone.clip(t), status, iterations, needed
         t, status, more = self._qp.solve(b, u_des, capped=True)
         return cone.clip(t), status, iterations + more, needed
+
+
+def _finite(a: np.ndarray) -> bool:
+    """Every entry of the small array ``a`` is finite (floats: NumPy is slow on a few numbers)."""
+    return all(map(math.isfinite, a.ravel().tolist()))
+
+
+def nan_max(values: list[float]) -> float:
+    """The largest of the floats ``values`` as NumPy's ``max`` has it (NaN if one is): for a few
+    numbers, where NumPy's call costs more than the work."""
+    return math.nan if any(map(math.isnan, values)) else max(values)
 
 
 def _allocation_data(slack_weight: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -71,7 +71,9 @@ class AttitudeLaw:
         e = rotation_log(r_wb @ r_target.T)
         inertia_w = r_wb @ inertia_b @ r_wb.T
         rate = omega if omega_ref is None else omega - omega_ref
-        tau = inertia_w @ (-self.kp * e - self.kd * rate) + cross(omega, inertia_w @ omega)
+        kp, kd = -self.kp, self.kd  # floats: NumPy is slow on 3-vectors
+        accel = np.array([kp * a - kd * b for a, b in zip(e.tolist(), rate.tolist(), strict=True)])
+        tau = inertia_w @ accel + cross(omega, inertia_w @ omega)
         return tau, e
 
 
@@ -97,9 +99,10 @@ def posture_pitch(centroid: np.ndarray, force_s: np.ndarray, moment_y: float, ne
         return near
     delta = math.atan2(b, a)
     c = math.acos(max(-1.0, min(1.0, moment_y / r)))
-    roots = [-delta + c, -delta - c]
-    roots = [math.remainder(x - near, 2 * math.pi) + near for x in roots]
-    return min(roots, key=lambda x: abs(x - near))
+    turn = 2 * math.pi
+    first = math.remainder(-delta + c - near, turn) + near
+    second = math.remainder(-delta - c - near, turn) + near
+    return second if abs(second - near) < abs(first - near) else first
 
 
 def stance_extremes(legs: Hrom, pitch: float, stride: float) -> tuple[float, float, float]:
@@ -274,7 +277,9 @@ class HromController:
         self.slope = float(slope)
         self.settings = s = HromSettings() if settings is None else settings
         self.r_ws = slope_rotation(self.slope)
+        self._r_sw = self.r_ws.T  # (a view)
         self.g_s = self.r_ws.T @ np.array([0.0, 0.0, -params.gravity])
+        self._weight_s = (params.mass * self.g_s).tolist()  # N, S
         self.distribution = ForceDistribution(mu, 2, s.foot_force_min)
         self.allocator = ThrustAllocator(params.thruster_max_thrust, deflection=params.thruster_deflection)
         self._zero_thrust = np.zeros(12)
@@ -292,14 +297,15 @@ class HromController:
         """(distribution, foot forces world (n, 3), thrust force S (3), feet's moment world (3),
         raw posture pitch (rad)) for the COM at ``p_b`` moving at ``pdot`` (m, m/s, world)."""
         m, y0 = self.params.mass, self.params.vlip_height
-        r_ws = self.r_ws
-        s_pos, s_vel = r_ws.T @ p_b, r_ws.T @ pdot
+        r_ws, r_sw = self.r_ws, self._r_sw
+        s_pos, s_vel = (r_sw @ p_b).tolist(), (r_sw @ pdot).tolist()  # floats: NumPy is slow on 3-vectors
         d = self.distribution.solve(feet_s, np.array([-u0[0], 0.0, u0[1]]), x_cop)
-        lam_w = d.forces @ r_ws.T
+        lam_w = d.forces @ r_sw
         kp, kd = self._kp, self._kd
-        a_s = np.array([xddot, -kp * s_pos[1] - kd * s_vel[1], -kp * (s_pos[2] - y0) - kd * s_vel[2]])
-        f_s = m * a_s - m * self.g_s - d.forces.sum(axis=0)
-        feet_w = feet_s @ r_ws.T
+        a_s = (xddot, -kp * s_pos[1] - kd * s_vel[1], -kp * (s_pos[2] - y0) - kd * s_vel[2])
+        feet_sum = d.forces.sum(axis=0).tolist()
+        f_s = np.array([m * a - w - f for a, w, f in zip(a_s, self._weight_s, feet_sum, strict=True)])
+        feet_w = feet_s @ r_sw
         tau_feet = moment(feet_w - p_b, lam_w)
         if self.settings.posture == "thrust":
             mid = r_ws @ np.array([x_cop, s_pos[1], s_pos[2]])  # the point over the COP

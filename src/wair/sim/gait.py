@@ -27,7 +27,8 @@ class DiagonalGait:
     predicted with the last step length, on a straight line lifted by ``4 h s (1 - s)`` along
     the slope normal, ``s`` the phase of the COM over the step, ``(x_com - c) / step + 1/2``
     clipped to [0, 1]. Swing feet carry no force; they are drawn and checked against the leg
-    limits but do not enter the dynamics.
+    limits but do not enter the dynamics. ``stance_feet`` (2, 3): the stance rows of ``feet``
+    (read-only, renewed at every step).
     """
 
     def __init__(
@@ -49,6 +50,7 @@ class DiagonalGait:
         for i in self.swing:
             self.feet[i] = self.foothold(i, self.x_cop - self.step_length)
             self.targets[i] = self.foothold(i, self.x_cop + self.step_length)
+        self._keep_stance()
 
     @property
     def stance(self) -> tuple[int, int]:
@@ -80,13 +82,31 @@ class DiagonalGait:
             self.feet[i] = self.targets[i] = self.foothold(i, x_cop)
         for i in self.swing:
             self.targets[i] = self.foothold(i, x_cop + step)
+        self._keep_stance()
         return True
+
+    def _keep_stance(self) -> None:
+        """Keep the stance feet (``stance_feet``) of the step just made; forget ``in_world``'s."""
+        self.stance_feet = self.feet[list(self.stance)]
+        self.stance_feet.flags.writeable = False
+        self._world: tuple | None = None
+
+    def in_world(self, r_ws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(``feet``, ``targets``) (4, 3, m) in the world of the slope rotation ``r_ws`` (S to W), kept
+        (read-only) until the next step."""
+        if self._world is None or self._world[0] is not r_ws:
+            world = self.feet @ r_ws.T, self.targets @ r_ws.T
+            for a in world:
+                a.flags.writeable = False
+            self._world = (r_ws, *world)
+        return self._world[1], self._world[2]
 
     def foot_positions(self, x_com: float) -> np.ndarray:
         """All four feet (4, 3, m, slope frame) with the COM at ``x_com`` (S-x)."""
         s = min(1.0, max(0.0, (x_com - self.x_cop) / self.step_length + 0.5))
-        out = self.feet.copy()
-        swing = list(self.swing)
-        out[swing] = (1 - s) * self.feet[swing] + s * self.targets[swing]
-        out[swing, 2] += 4.0 * self.swing_height * s * (1.0 - s)
-        return out
+        lift, rest = 4.0 * self.swing_height * s * (1.0 - s), 1 - s
+        out, targets = self.feet.tolist(), self.targets.tolist()
+        for i in self.swing:  # floats: NumPy is slow on two 3-vectors
+            (fx, fy, fz), (tx, ty, tz) = out[i], targets[i]
+            out[i] = [rest * fx + s * tx, rest * fy + s * ty, rest * fz + s * tz + lift]
+        return np.array(out)

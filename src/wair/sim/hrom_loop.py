@@ -23,6 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..control.contact import nan_max
 from ..control.hrom import ControlStep, HromController, HromSettings
 from ..dynamics.vlip import Vlip
 from ..geometry import cone_margin, euler_zyx, rot_y, slope_rotation
@@ -41,15 +42,12 @@ def leg_margins(legs: list[float], length_min: float, length_max: float, angle_m
     """Margins to the leg limits of 12 floats [phi, gamma (rad), l (m)] per leg: the least margin
     of each leg (4), then the least length margin (m) and the least angle margin (rad) over the
     legs; < 0 is a violation. Floats: NumPy is slow on 4 x 3."""
-    least = []
-    worst_l = worst_a = math.inf
-    for i in range(0, 12, 3):
-        phi, gamma, length = legs[i], legs[i + 1], legs[i + 2]
-        m_l = min(length - length_min, length_max - length)
-        m_a = angle_max - max(abs(phi), abs(gamma))
-        least.append(min(m_l, m_a))
-        worst_l, worst_a = min(worst_l, m_l), min(worst_a, m_a)
-    return least + [worst_l, worst_a]
+    m_l, m_a = [], []
+    for i in (0, 3, 6, 9):
+        length = legs[i + 2]
+        m_l.append(min(length - length_min, length_max - length))
+        m_a.append(angle_max - max(abs(legs[i]), abs(legs[i + 1])))
+    return [*map(min, m_l, m_a), min(math.inf, *m_l), min(math.inf, *m_a)]
 
 
 def as_built(out: ControlStep, fan_limit: float, mu: float) -> ControlStep:
@@ -69,6 +67,29 @@ def as_built(out: ControlStep, fan_limit: float, mu: float) -> ControlStep:
     )
 
 
+def hrom_row(
+    loop: HromLoop, out: ControlStep, s_pos: list, s_vel: list, feet_now, legs, margins, fans
+) -> list:
+    """The HROM's columns of ``loop``'s log row (``hrom_columns`` but the last two, the model's
+    prediction and its error) under ``out``: ``s_pos``, ``s_vel`` the COM in S (3 floats each),
+    ``feet_now`` (4, 3, world), ``legs`` and ``margins`` (``leg_margins``), ``fans`` the fans'
+    (norms, angles) (4 floats each)."""
+    d, a, x = out.distribution, out.allocation, loop.x.tolist()
+    r_wb, omega = loop.plant.pose(loop.x)
+    row = [*x[:3], *euler_zyx(r_wb).tolist(), *out.attitude_error.tolist(), out.pitch, *x[6:9]]
+    row += [*omega.tolist(), s_pos[1], s_pos[2], s_vel[1], s_vel[2], loop.gait.pair_index]
+    cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
+    forces, margin = d.forces.tolist(), d.cone_margin.tolist()
+    for j, i in enumerate(loop.gait.stance):
+        cone[5 * i : 5 * i + 5] = [1.0, *forces[j], margin[j]]
+    row += [*cone, max(map(abs, d.residual.tolist())), d.iterations, d.solve_time_us]
+    row += [*feet_now.ravel().tolist(), *legs, *margins[:4]]
+    for force, norm, angle in zip(a.forces.tolist(), *fans, strict=True):
+        row += [*force, norm, angle]
+    row += [a.needed, float(a.saturated), max(map(abs, a.residual.tolist())), a.iterations, a.solve_time_us]
+    return row + out.thrust_force_s.tolist() + out.wrench.tolist()
+
+
 #: The RK4 steps of the VLIP's one-step prediction (``vlip_prediction``).
 _ONE_STEP = np.array([1.0])
 
@@ -78,8 +99,8 @@ def vlip_prediction(loop: HromLoop, xv: np.ndarray, u0: np.ndarray, x_cop: float
     generated ``vlip_com_accel_rk4`` (with the input held it is linear with rate
     sqrt(lambda_y / (m y0)) ~ 1-3 rad/s, so one step of 10 ms has a relative error of about
     (rate h)^5 / 120 < 1e-10)."""
-    step = np.array([loop.scenario.dt])
-    return float(loop.vlip_step(xv, u0, np.array([x_cop]), step, _ONE_STEP, loop.vlip.parameter_vector)[0])
+    p = loop.vlip.parameter_vector
+    return float(loop.vlip_step(xv, u0, np.array([x_cop]), loop.dt_step, _ONE_STEP, p)[0])
 
 
 class HromLoop:
@@ -106,6 +127,11 @@ class HromLoop:
         self.ctrl = HromController(chart, q, scenario.slope, self.model.mu, settings, scenario.stride)
         self.ref = scenario.reference_states()
         self.r_ws = slope_rotation(scenario.slope)
+        self.r_sw = self.r_ws.T  # (a view)
+        self.dt_step = np.array([scenario.dt])  # of ``vlip_prediction``
+        self._h, self._substeps = scenario.dt / scenario.substeps, scenario.substeps
+        self._leg_limits = (p.leg_length_min, p.leg_length_max, p.hip_angle_max)
+        self._fan_limits = (p.thruster_deflection + FAN_ANGLE_TOL, p.thruster_max_thrust * (1.0 + 1e-9))
         self.cols = list(LOG_COLUMNS) + hrom_columns()
         n = scenario.steps
         self.data = np.full((n, len(self.cols)), np.nan)
@@ -123,7 +149,7 @@ class HromLoop:
 
     def step(self, k: int) -> tuple[float, str] | None:
         """MPC step ``k``: control, log row, checks, plant; returns (time, why) if the run stops."""
-        s, r_sw = self.scenario, self.r_ws.T
+        s, r_sw = self.scenario, self.r_sw
         s_pos, s_vel = r_sw @ self.x[:3], r_sw @ self.x[6:9]  # m, m/s
         xv = np.array([s_pos[0], s_vel[0]])
         seen = self.x if self.readings is None else self.readings.observe(self.x)  # the controller's
@@ -149,38 +175,40 @@ class HromLoop:
             x = x if self.readings is None else self.readings.restart(x)  # the sensor starts there
         r_wb, omega = self.plant.pose(x)
         t1 = clock()
-        out = self.ctrl.step(
-            x[:6], p_b, pdot, r_wb, omega, u0, self.x_cop, xdd, self.gait.feet[list(self.gait.stance)], s.dt
-        )
+        out = self.ctrl.step(x[:6], p_b, pdot, r_wb, omega, u0, self.x_cop, xdd, self.gait.stance_feet, s.dt)
         self.time["controller"] += clock() - t1
         return res, xdd, out
 
     def _finish(self, k: int, xv: np.ndarray, s_pos, s_vel, res, xdd: float, out) -> tuple[float, str] | None:
         """Log row ``k``, its checks and the plant under ``out``; ``s_pos``, ``s_vel``: the COM in S."""
-        s, settings, x, r_sw = self.scenario, self.settings, self.x, self.r_ws.T
+        s, settings, x, p = self.scenario, self.settings, self.x, self.params
         t = k * s.dt
-        r_wb, omega = self.plant.pose(x)
-        self.lam[:] = 0.0
-        for j, i in enumerate(self.gait.stance):
-            self.lam[3 * i : 3 * i + 3] = out.foot_forces[j]
-        feet_now = self.gait.foot_positions(xv[0]) @ r_sw  # stance on footholds, swing on its path
-        legs = self.plant.leg_states(x, feet_now).ravel().tolist()
-        p = self.params
-        margins = leg_margins(legs, p.leg_length_min, p.leg_length_max, p.hip_angle_max)
-        self._log(k, t, xv, s_pos, s_vel, r_wb, omega, res, xdd, out, feet_now, legs, margins)
+        a, stance = out.allocation, self.gait.stance
+        lam, forces = [0.0] * 12, out.foot_forces.tolist()
+        for j, i in enumerate(stance):
+            lam[3 * i : 3 * i + 3] = forces[j]
+        self.lam[:] = lam
+        x0, x1 = xv.tolist()
+        feet_now = self.gait.foot_positions(x0) @ self.r_sw  # stance on footholds, swing on its path
+        legs = self.plant.leg_values(x, feet_now)
+        margins = leg_margins(legs, *self._leg_limits)
+        norms, angles, s_pos, s_vel = a.norms.tolist(), a.angles.tolist(), s_pos.tolist(), s_vel.tolist()
+        ref = self.ref[k].tolist()
+        hrom = hrom_row(self, out, s_pos, s_vel, feet_now, legs, margins, (norms, angles))
+        self._log(k, t, xv, ref, res, xdd, out, hrom)
         att = math.sqrt(float(out.attitude_error @ out.attitude_error))
         offset = max(abs(s_pos[1]), abs(s_pos[2] - p.vlip_height))
         self.flags[k] = (
             res.status != "solved",
             not out.distribution.feasible,
-            out.allocation.saturated,
-            self._off_cone(out.allocation),
+            a.saturated,
+            nan_max(angles) > self._fan_limits[0] or nan_max(norms) > self._fan_limits[1],
             margins[4] < 0.0,
             margins[5] < 0.0,
             att > settings.attitude_bound,
-            abs(xv[0] - self.ref[k, 0]) > s.tracking_bound or offset > settings.offset_bound,
+            abs(x0 - ref[0]) > s.tracking_bound or offset > settings.offset_bound,
         )
-        why = s.diverged(xv[0], xv[1], self.ref[k, 0], self.ref[k, 1])
+        why = s.diverged(x0, x1, ref[0], ref[1])
         if att > settings.divergence_attitude:
             limit = math.degrees(settings.divergence_attitude)
             why = f"attitude error {math.degrees(att):.1f} deg beyond {limit:g} deg"
@@ -196,12 +224,6 @@ class HromLoop:
         fx, fy = self.vlip.thrust(xv, res.u0, self.x_cop, self.scenario.slope).tolist()
         return fx, fy, vlip_prediction(self, xv, res.u0, self.x_cop)
 
-    def _off_cone(self, a) -> bool:
-        """A fan outside its cone (by more than ``FAN_ANGLE_TOL``) or beyond its thrust limit."""
-        p = self.params
-        cone = a.angles.max() > p.thruster_deflection + FAN_ANGLE_TOL
-        return bool(cone or a.norms.max() > p.thruster_max_thrust * (1.0 + 1e-9))
-
     def _start(self, p_b: np.ndarray, pdot: np.ndarray, u0: np.ndarray, xdd: float) -> np.ndarray:
         """Start at rest in the posture target, on footholds for that posture; the new state."""
         s, p = self.scenario, self.model_params
@@ -215,55 +237,30 @@ class HromLoop:
     def _integrate(self, t: float, out, push: np.ndarray | None = None) -> tuple[float, str] | None:
         """The plant over one MPC step under ``out``'s forces and the ``push`` (3, N, world, or
         None); (time, why) if the state is lost."""
-        s, t1 = self.scenario, time.perf_counter()
-        feet = self.gait.feet @ self.r_ws.T
+        s, t1, g, a = self.scenario, time.perf_counter(), self.gait, out.allocation
+        feet = g.in_world(self.r_ws)[0]
         try:
-            a = out.allocation
             self.x = self.plant.integrate(
-                self.x,
-                a.thrusts.ravel(),
-                self.lam,
-                feet,
-                self.gait.stance,
-                s.dt / s.substeps,
-                s.substeps,
-                a.frame,
-                push,
+                self.x, a.thrusts.ravel(), self.lam, feet, g.stance, self._h, self._substeps, a.frame, push
             )
         except ValueError as e:  # the generated code refuses a non-finite state
             return t + s.dt, f"non-finite state ({e})"
         self.time["plant"] += time.perf_counter() - t1
-        if not np.all(np.isfinite(self.x)):
+        if not all(map(math.isfinite, self.x.tolist())):
             return t + s.dt, "non-finite state"
         return None
 
-    def _log(self, k, t, xv, s_pos, s_vel, r_wb, omega, res, xdd, out, feet_now, legs, margins) -> None:
-        """Row ``k`` of the log: the VLIP run's columns, then the HROM's."""
-        d, a, ref, x_cop = out.distribution, out.allocation, self.ref, self.x_cop
+    def _log(self, k: int, t: float, xv: np.ndarray, ref: list, res, xdd: float, out, hrom: list) -> None:
+        """Row ``k`` of the log: the VLIP run's columns, then the HROM's (``hrom``, ``hrom_row``);
+        ``ref``: the reference at the row (2 floats)."""
         fx, fy, pred = self.model_columns(xv, res, out)
-        n_vlip = len(LOG_COLUMNS)
-        row = self.data[k]
-        u0 = res.u0
-        row[: n_vlip - 5] = (t, xv[0], xv[1], ref[k, 0], ref[k, 1], x_cop, u0[0], u0[1], fx, fy, xdd)
-        row[n_vlip - 5 : n_vlip - 3] = (res.solve_time_us, res.iterations)
-        row[n_vlip - 1] = res.relinearised
+        (x, xdot), (u_x, u_y), (x_ref, xdot_ref) = xv.tolist(), res.u0.tolist(), ref
+        row = [t, x, xdot, x_ref, xdot_ref, self.x_cop, u_x, u_y, fx, fy, xdd, res.solve_time_us]
+        row += [res.iterations, math.nan, math.nan, res.relinearised]  # status, fallback: text
+        row += [*hrom, pred, math.nan]
+        self.data[k] = row
         self.status.append(res.status)
         self.fallback.append(res.fallback)
-        cone = [0.0, 0.0, 0.0, 0.0, math.nan] * 4
-        for j, i in enumerate(self.gait.stance):
-            cone[5 * i : 5 * i + 5] = [1.0, *d.forces[j].tolist(), float(d.cone_margin[j])]
-        fans = zip(a.forces.tolist(), a.norms.tolist(), a.angles.tolist())
-        thr = [v for force, norm, angle in fans for v in (*force, norm, angle)]
-        p_b, pdot = self.x[:3], self.x[6:9]
-        hrom = [*p_b.tolist(), *euler_zyx(r_wb).tolist(), *out.attitude_error.tolist(), out.pitch]
-        hrom += [*pdot.tolist(), *omega.tolist(), s_pos[1], s_pos[2], s_vel[1], s_vel[2]]
-        hrom.append(self.gait.pair_index)
-        hrom += [*cone, max(map(abs, d.residual.tolist())), d.iterations, d.solve_time_us]
-        hrom += feet_now.ravel().tolist() + legs + margins[:4] + thr
-        a_residual = max(map(abs, a.residual.tolist()))
-        hrom += [a.needed, float(a.saturated), a_residual, a.iterations, a.solve_time_us]
-        hrom += out.thrust_force_s.tolist() + out.wrench.tolist() + [pred, math.nan]
-        row[n_vlip:] = hrom
         if k > 0:
             self.data[k - 1, -1] = xv[0] - self.data[k - 1, -2]
 

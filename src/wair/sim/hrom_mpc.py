@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from ..control.contact import Allocation, Distribution
+from ..control.contact import Allocation, Distribution, nan_max
 from ..control.fans import FanCone
 from ..control.hrom import ControlStep, HromSettings
 from ..control.hrom_mpc import HromMpc, HromMpcResult
@@ -41,6 +41,10 @@ from .hrom_loop import HromLoop
 from .scenario import Scenario
 from .sensor import Sensor
 from .summary import controller_statics
+
+#: The residuals of the distribution (4) and allocation (6) the HROM MPC has not got (read-only).
+_NONE = np.zeros(6)
+_NONE.flags.writeable = False
 
 
 def posture_target(scenario: Scenario, settings: HromSettings, pitch_range: tuple[float, float]):
@@ -94,16 +98,18 @@ class MpcLoop(HromLoop):
         self._fan_rotations = self.plant.model.kernel("fan_rotations")
         self._fan_wrench = self.plant.model.kernel("fan_wrench")
         self._predicted = None
+        self._no_plan = np.full((s.horizon, 2), np.nan)  # the MpcResult's plan: none (read-only)
+        self._no_plan.flags.writeable = False
 
     def schedule(self, xv: np.ndarray) -> tuple[list, np.ndarray]:
         """(stance pair per step of the horizon, their footholds (horizon, 12, m, world))."""
         s, g, n = self.scenario, self.gait, self.scenario.horizon
-        now = (g.feet @ self.r_ws.T).ravel()
-        after = (g.targets @ self.r_ws.T).ravel()
+        now, after = (a.ravel() for a in g.in_world(self.r_ws))
+        (x, xdot), half, pairs = xv.tolist(), 0.5 * s.stride, (g.stance, g.swing)
         stances, feet = [], np.empty((n, 12))
         for j in range(n):
-            ahead = xv[0] + xv[1] * j * s.dt - self.x_cop > 0.5 * s.stride
-            stances.append(g.swing if ahead else g.stance)
+            ahead = x + xdot * j * s.dt - self.x_cop > half
+            stances.append(pairs[ahead])
             feet[j] = after if ahead else now
         return stances, feet
 
@@ -127,9 +133,8 @@ class MpcLoop(HromLoop):
 
     def control_step(self, res: HromMpcResult) -> tuple[ControlStep, MpcResult]:
         """The ``ControlStep`` and ``MpcResult`` the loop logs and checks, of the MPC's input."""
-        x, u, r_sw, mu = self.x, res.u, self.r_ws.T, self.scenario.mu
-        stance = list(self.gait.stance)
-        lam_w = u[:12].reshape(4, 3)[stance]
+        x, u, r_sw, mu = self.x, res.u, self.r_sw, self.scenario.mu
+        lam_w = u[:12].reshape(4, 3)[list(self.gait.stance)]
         lam_s = lam_w @ self.r_ws
         thrusts = u[12:].reshape(4, 3)
         par = self.plant.model.parameter_vector
@@ -137,10 +142,10 @@ class MpcLoop(HromLoop):
         norms = np.sqrt((thrusts * thrusts).sum(axis=1))
         wrench = self._fan_wrench(x[:6], u[12:], par)
         status = res.status
-        dist = Distribution(lam_s, np.zeros(4), cone_margin(lam_s, mu), status, 0, 0.0)
+        dist = Distribution(lam_s, _NONE[:4], cone_margin(lam_s, mu), status, 0, 0.0)
         alloc = Allocation(
-            thrusts, "fan", forces, norms, self.cone.angles(thrusts), np.zeros(6), False, status, 0, 0.0,
-            float(norms.max()),
+            thrusts, "fan", forces, norms, self.cone.angles(thrusts), _NONE, False, status, 0, 0.0,
+            nan_max(norms.tolist()),
         )  # fmt: skip
         r_wb = self.plant.pose(x)[0]
         err = rotation_log(r_wb @ self.r_target.T)
@@ -148,8 +153,9 @@ class MpcLoop(HromLoop):
         out = ControlStep(lam_w, dist, thrust_s, wrench, alloc, alloc.needed, err, self.pitch_target)
         ground = lam_s.sum(axis=0)
         lam2 = np.array([-ground[0], ground[2]])
-        nan_plan = np.full((self.scenario.horizon, 2), np.nan)
-        summary = MpcResult(lam2, status, res.iterations, res.solve_time_us, nan_plan, res.fallback, True)
+        summary = MpcResult(
+            lam2, status, res.iterations, res.solve_time_us, self._no_plan, res.fallback, True
+        )
         return out, summary
 
     def model_columns(self, xv: np.ndarray, res, out) -> tuple[float, float, float]:

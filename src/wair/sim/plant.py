@@ -82,11 +82,11 @@ class HromPlant:
 
     def body_rotation(self, x: np.ndarray) -> np.ndarray:
         """R_WB = R_WC R_BC' of the state ``x`` (body to world)."""
-        return rotation_zyx(x[3:6]) @ self.r_bc.T
+        return rotation_zyx(x[3:6].tolist()) @ self.r_bc.T  # floats: the same numbers, read faster
 
     def angular_velocity(self, x: np.ndarray) -> np.ndarray:
         """omega (rad/s, world) = R_WC E(Phi_C) Phidot_C."""
-        return world_angular_velocity(x[3:6], x[9:12])
+        return world_angular_velocity(x[3:6].tolist(), x[9:12].tolist())
 
     def pose(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R_WB, omega) of the state ``x``, kept for the last state asked about (a loop asks twice a
@@ -108,12 +108,17 @@ class HromPlant:
         the feet at ``feet`` (4, 3, m, world): the generated ``leg_states_from_footholds`` of the
         chart model, whose hip angle is the body's less the slope (R_WC Ry(phi_C) = R_WB
         Ry(slope + phi_C)), so phi = phi_C + slope, wrapped to (-pi, pi]."""
+        return np.array(self.leg_values(x, feet)).reshape(4, 3)
+
+    def leg_values(self, x: np.ndarray, feet: np.ndarray) -> list[float]:
+        """``leg_states`` as 12 floats, leg by leg (the loops' log and checks take floats)."""
         legs = self._leg_states(
             x[:6], np.ascontiguousarray(feet, dtype=float).ravel(), self.model.parameter_vector
-        )
-        legs = legs.reshape(4, 3)
-        phi = legs[:, 0] + self.slope
-        legs[:, 0] = np.where(phi > math.pi, phi - 2.0 * math.pi, phi)
+        ).tolist()
+        slope, turn = self.slope, 2.0 * math.pi
+        for i in range(0, 12, 3):
+            phi = legs[i] + slope
+            legs[i] = phi - turn if phi > math.pi else phi
         return legs
 
     # ------------------------------------------------------------------ physics
