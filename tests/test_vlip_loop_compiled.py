@@ -94,6 +94,18 @@ def test_without_progress_the_loop_returns_to_python_every_chunk_and_logs_the_sa
     assert _same_log(simulate(**long).log, simulate(loop="python", **long).log) == []
 
 
+def test_a_subclass_divergence_rule_runs_in_the_python_loop() -> None:
+    """A scenario whose ``diverged`` is its own is not run by the C loop, which has the base rule."""
+
+    class Strict(Scenario):
+        def diverged(self, x: float, xdot: float, x_ref: float, xdot_ref: float) -> str:
+            return "too far" if x > 0.5 else super().diverged(x, xdot, x_ref, xdot_ref)
+
+    run = simulate(Strict())
+    assert run.summary["steps"] < 1000 and not run.summary["completed"]
+    assert _same_log(run.log, simulate(Strict(), loop="python").log) == []
+
+
 def test_an_unknown_loop_is_refused() -> None:
     with pytest.raises(ValueError, match=r"loop: expected one of \('compiled', 'python'\), got 'fast'"):
         simulate(loop="fast")

@@ -74,9 +74,10 @@ def simulate(
 
     ``progress(done, total)`` is called about a hundred times, in MPC steps. ``record_qp`` keeps
     each step's QP (``Mpc.qp()``) in ``Run.qps`` for reference solves and benchmarks. ``loop``:
-    "compiled" runs the loop in C (``wair.sim._loop``) when the MPC's engine is "compiled" and no
-    QP is recorded, else the loop here, in Python ("python", the reference; the same log, bit for
-    bit, but for the MPC's solve times).
+    "compiled" runs the loop in C (``wair.sim._loop``) when the MPC's engine is "compiled", no QP
+    is recorded and neither the MPC nor the scenario's divergence rule is a subclass's, else the
+    loop here, in Python ("python", the reference; the same log, bit for bit, but for the MPC's
+    solve times).
     Raises ValueError on invalid inputs (before doing anything; a push too: the VLIP has no body);
     never on a run that fails: a failing QP is counted and falls back (see ``wair.control.mpc``),
     a diverged state stops the run, and the summary's verdict (``success``, ``failure``) says so.
@@ -96,7 +97,7 @@ def simulate(
     wall0 = time.perf_counter()
     vlip = Vlip(scenario.husky_params())
     ctrl = scenario.mpc(vlip)
-    if loop == "compiled" and ctrl.config.engine == "compiled" and not record_qp:
+    if loop == "compiled" and not record_qp and _compiles(scenario, ctrl):
         log, stop, qps = (*_compiled_loop(scenario, vlip, ctrl, progress), None)
     else:
         log, stop, qps = _closed_loop(scenario, vlip, ctrl, progress, record_qp)
@@ -170,6 +171,16 @@ def _closed_loop(
     log["fallback"] = np.array(fallback, dtype=object)
     log["relinearised"] = relin[:rows]
     return log, stop, qps
+
+
+def _compiles(scenario: Scenario, ctrl: Mpc) -> bool:
+    """Whether the compiled loop runs what the reference would: the compiled MPC step of an
+    ``Mpc`` itself, and the ``Scenario``'s own divergence rule (a subclass's is Python's to run)."""
+    return (
+        type(ctrl) is Mpc
+        and ctrl.config.engine == "compiled"
+        and type(scenario).diverged is Scenario.diverged
+    )
 
 
 def _compiled_loop(
