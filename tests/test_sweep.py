@@ -153,9 +153,11 @@ def test_the_cli_offers_the_plants_of_the_one_table():
 def test_the_cli_offers_the_controllers_of_each_plant():
     from wair.cli import options as cli
     from wair.control.hrom import CONTROLLERS
+    from wair.control.mpc_config import QP_SOLVERS
     from wair.sim.plants import PLANTS
 
     assert cli.CONTROLLER_NAMES == CONTROLLERS
+    assert cli.QP_SOLVER_NAMES == QP_SOLVERS
     assert cli.PLANT_CONTROLLERS == {name: plant.controllers for name, plant in PLANTS.items()}
 
 

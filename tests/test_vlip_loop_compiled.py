@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from wair.control import _mpc
+from wair.dynamics.vlip import Vlip
 from wair.sim import _loop
 from wair.sim.scenario import Scenario, cop_rule
 from wair.sim.vlip import simulate
@@ -66,21 +67,24 @@ def test_the_cases_take_the_paths_they_are_named_for() -> None:
     assert simulate(**CASES["model requests"]).log["relinearised"].sum() > 10
 
 
-def test_daqp_runs_the_same_loop_in_c(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_daqp_runs_the_same_loop_in_c() -> None:
     """qp_solver "daqp" (the compiled step's other solver) through the compiled loop and the reference."""
-    import dataclasses
+    fast = simulate(qp_solver="daqp")
+    assert fast.scenario.mpc(Vlip(fast.scenario.husky_params())).config.qp_solver == "daqp"
+    assert _same_log(fast.log, simulate(loop="python", qp_solver="daqp").log) == []
+    assert np.abs(fast.log["lambda_x"] - simulate().log["lambda_x"]).max() < 1e-6  # the same QPs
 
-    from wair.control.mpc import Mpc
 
-    original = Scenario.mpc
-    monkeypatch.setattr(
-        Scenario,
-        "mpc",
-        lambda self, vlip: Mpc.from_config(
-            vlip, dataclasses.replace(original(self, vlip).config, qp_solver="daqp")
-        ),
-    )
-    assert _same_log(simulate(loop="compiled").log, simulate(loop="python").log) == []
+def test_the_scenario_names_its_qp_solver_and_the_hrom_mpc_takes_it(tmp_path) -> None:
+    from wair.sim.plants import _settings
+
+    with pytest.raises(ValueError, match=r"qp_solver: expected one of \('proxsuite', 'daqp'\), got 'osqp'"):
+        Scenario(qp_solver="osqp")
+    with pytest.raises(ValueError, match="qp_solver: 'daqp' is the dense form's"):
+        Scenario(qp_solver="daqp", qp_form="sparse")
+    assert _settings(Scenario(qp_solver="daqp"), "hrom-mpc").mpc.qp_solver == "daqp"
+    Scenario(qp_solver="daqp").to_toml(tmp_path / "climb.toml")
+    assert Scenario.from_toml(tmp_path / "climb.toml").qp_solver == "daqp"
 
 
 def test_recording_the_qps_or_the_python_engine_runs_the_reference_loop() -> None:
@@ -136,8 +140,6 @@ def test_the_c_cop_rule_is_the_python_rule_bit_for_bit(stride: float) -> None:
 
 def _loop_arguments(**changes) -> list:
     s = Scenario(duration=0.1)
-    from wair.dynamics.vlip import Vlip
-
     vlip = Vlip(s.husky_params())
     core = s.mpc(vlip)._engine._core
     caps = [vlip.kernel(n).capsule for n in ("vlip_com_accel", "vlip_thrust", "vlip_com_accel_rk4")]

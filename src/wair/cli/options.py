@@ -23,6 +23,8 @@ EXIT_FAILED = 1
 CONTROLLER_NAMES = ("vlip", "hrom-mpc")
 PLANT_CONTROLLERS = {"vlip": ("vlip",), "hrom": CONTROLLER_NAMES, "mujoco": CONTROLLER_NAMES}
 PLANT_NAMES = tuple(PLANT_CONTROLLERS)
+#: The compiled MPC steps' QP solvers (``wair.control.mpc_config.QP_SOLVERS``).
+QP_SOLVER_NAMES = ("proxsuite", "daqp")
 #: The largest count the command line takes (--horizon steps, --jobs processes): no machine runs more.
 MAX_COUNT = 1_000_000
 
@@ -142,6 +144,10 @@ def add_run_args(p: argparse.ArgumentParser, defaults) -> argparse._MutuallyExcl
         "--qp-form", "--backend", dest="qp_form", choices=("dense", "sparse"), default=defaults.qp_form,
         help="QP form given to ProxSuite: dense (condensed) or sparse (--backend: old name)",
     )  # fmt: skip
+    p.add_argument(
+        "--qp-solver", choices=QP_SOLVER_NAMES, default=defaults.qp_solver,
+        help="the compiled MPC steps' QP solver (the VLIP MPC's and the HROM MPC's): proxsuite or daqp",
+    )  # fmt: skip
     p.add_argument("--plant", choices=PLANT_NAMES, default="vlip",
                    help="vlip (the paper's), hrom (the generated body) or mujoco (the engine)")  # fmt: skip
     controller = p.add_mutually_exclusive_group()
@@ -204,7 +210,8 @@ def figure_format(args):
 #: Scenario fields set by an option of the same meaning: (option's dest, field).
 RUN_FIELDS = (
     ("slope", "slope_deg"), ("mu", "mu"), ("horizon", "horizon"), ("dt", "dt"), ("duration", "duration"),
-    ("discretisation", "discretisation"), ("qp_form", "qp_form"), ("push_force", "push_force"),
+    ("discretisation", "discretisation"), ("qp_form", "qp_form"), ("qp_solver", "qp_solver"),
+    ("push_force", "push_force"),
     ("push_time", "push_time"), ("push_duration", "push_duration"),
 )  # fmt: skip
 

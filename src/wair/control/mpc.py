@@ -126,7 +126,7 @@ from .condensing import Condensing, ForceLimits, Model, PredictionModels, rollou
 from .mpc_config import (
     ENGINES, LAMBDA_GRID, LAMBDA_MIN, LAMBDA_X_MAX, LAMBDA_Y_MAX, LINEARISE_ABOUT, MAX_HORIZON,
     Q_POSITION, Q_VELOCITY, QP_FORMS, R_LAMBDA_X, R_LAMBDA_Y, RELINEARISE_DLAMBDA, RELINEARISE_DX,
-    SMALL_HORIZON, MpcConfig, real_array, real_number, solve_arguments,
+    SMALL_HORIZON, QP_SOLVERS, MpcConfig, real_array, real_number, solve_arguments,
 )  # fmt: skip
 from .qp import SOLVED, ProxQp, QpData
 
@@ -134,7 +134,8 @@ from .qp import SOLVED, ProxQp, QpData
 __all__ = [
     "ENGINES", "LAMBDA_GRID", "LAMBDA_MIN", "LAMBDA_X_MAX", "LAMBDA_Y_MAX", "LINEARISE_ABOUT",
     "MAX_HORIZON", "Q_POSITION", "Q_VELOCITY", "QP_FORMS", "R_LAMBDA_X", "R_LAMBDA_Y",
-    "RELINEARISE_DLAMBDA", "RELINEARISE_DX", "SMALL_HORIZON", "Mpc", "MpcConfig", "MpcResult", "QpData",
+    "RELINEARISE_DLAMBDA", "RELINEARISE_DX", "SMALL_HORIZON", "QP_SOLVERS", "Mpc", "MpcConfig", "MpcResult",
+    "QpData",
 ]  # fmt: skip
 _HUGE = 1e300  # QP data beyond it would overflow float64 in the solvers' products: "overflow"
 _DRIFT_TIE = 1e-9  # N: a drift of lambda_y within it of relinearise_dlambda is none (module docstring)

@@ -113,6 +113,8 @@ class Scenario:
     relinearise_dlambda: float = _mpc.RELINEARISE_DLAMBDA
     linearise_about: str = "cop"
     qp_form: str = "dense"
+    # The QP solver of the VLIP MPC's compiled step: ProxSuite, or DAQP in C (dense form only).
+    qp_solver: str = "proxsuite"
     params: dict = field(default_factory=dict)  # HuskyParams overrides, e.g. {"mass": 9.0}
     # A push on the HROM plant's COM: [x along, y lateral, z normal] N in the slope frame, held
     # over the MPC steps whose interval starts in [push_time, push_time + push_duration).
@@ -134,9 +136,12 @@ class Scenario:
             ("discretisation", DISCRETISATIONS),
             ("linearise_about", _mpc.LINEARISE_ABOUT),
             ("qp_form", _mpc.QP_FORMS),
+            ("qp_solver", _mpc.QP_SOLVERS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}: expected one of {allowed}, got {getattr(self, name)!r}")
+        if self.qp_solver == "daqp" and self.qp_form != "dense":
+            raise ValueError("qp_solver: 'daqp' is the dense form's; qp_form='sparse' needs 'proxsuite'")
         for f in fields(Scenario):  # plain Python numbers from here on (JSON-ready, one type each)
             value = getattr(self, f.name)  # (a subclass's own fields are its business)
             if isinstance(value, Number) and not isinstance(value, bool):
@@ -216,7 +221,7 @@ class Scenario:
             lambda_min=self.lambda_min, lambda_x_max=self.lambda_x_max, lambda_y_max=self.lambda_y_max,
             q_position=self.q_position, q_velocity=self.q_velocity, r_lambda_x=self.r_lambda_x,
             r_lambda_y=self.r_lambda_y, relinearise_dlambda=self.relinearise_dlambda,
-            linearise_about=self.linearise_about, qp_form=self.qp_form,
+            linearise_about=self.linearise_about, qp_form=self.qp_form, qp_solver=self.qp_solver,
         )  # fmt: skip
 
     def diverged(self, x: float, xdot: float, x_ref: float, xdot_ref: float) -> str:
