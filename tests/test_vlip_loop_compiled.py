@@ -165,4 +165,15 @@ def test_the_loop_binding_refuses_what_it_cannot_run() -> None:
     with pytest.raises(ValueError, match="no step awaits a rescue"):
         loop.resume("solved", np.zeros(10), 1)
     assert loop.run(10**9) == _loop.END and loop.state()[:2] == (10, 0)
+    with pytest.raises(TypeError, match="already initialised"):
+        loop.__init__(*_loop_arguments())
+    bare = _loop.VlipLoop.__new__(_loop.VlipLoop)
+    for call in (
+        lambda: bare.run(1),
+        bare.log,
+        bare.linear_term,
+        lambda: bare.resume("solved", np.zeros(10), 1),
+    ):
+        with pytest.raises(RuntimeError, match="not initialised"):
+            call()
     assert _loop.STATUS_NAMES[0] == "solved" and _loop.FALLBACK_NAMES[2] == "plan"

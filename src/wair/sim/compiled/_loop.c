@@ -58,6 +58,10 @@ static int VlipLoop_init(VlipLoop *self, PyObject *args, PyObject *kwargs) {
     PyObject *step, *accel, *thrust, *rk4, *p, *ref;
     wair_vlip_loop *l = &self->loop;
     double x0, xdot0;
+    if (self->step) {
+        PyErr_SetString(PyExc_TypeError, "VlipLoop: already initialised (one run per object)");
+        return -1;
+    }
     if (!PyArg_ParseTuple(args, "OOOOOOliddddddddd", &step, &accel, &thrust, &rk4, &p, &ref, &l->steps,
                           &l->horizon, &l->dt, &l->h, &l->substeps, &l->slope, &l->stride, &l->divergence_bound,
                           &l->speed_error_max, &x0, &xdot0))
@@ -116,7 +120,15 @@ static void VlipLoop_dealloc(VlipLoop *self) {
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
+/* 1 if the loop was initialised, else 0 with a RuntimeError (a VlipLoop made by __new__ alone). */
+static int ready(VlipLoop *self) {
+    if (self->loop.api) return 1;
+    PyErr_SetString(PyExc_RuntimeError, "VlipLoop: not initialised");
+    return 0;
+}
+
 static PyObject *VlipLoop_run(VlipLoop *self, PyObject *arg) {
+    if (!ready(self)) return NULL;
     long until = PyLong_AsLong(arg);
     if (until == -1 && PyErr_Occurred()) return NULL;
     return PyLong_FromLong(wair_vlip_loop_run(&self->loop, until));
@@ -128,7 +140,7 @@ static PyObject *VlipLoop_resume(VlipLoop *self, PyObject *args) {
     const char *name;
     PyObject *u_obj;
     int iterations, code = -1;
-    if (!PyArg_ParseTuple(args, "sOi", &name, &u_obj, &iterations)) return NULL;
+    if (!ready(self) || !PyArg_ParseTuple(args, "sOi", &name, &u_obj, &iterations)) return NULL;
     for (int s = 0; s < WAIR_STATUS_COUNT; s++)
         if (strcmp(name, api->status_name(s)) == 0) code = s;
     PyObject *u = doubles(u_obj, 2 * self->loop.horizon, "u");
@@ -150,6 +162,7 @@ static PyObject *VlipLoop_request(VlipLoop *self, PyObject *unused) {
 static PyObject *VlipLoop_model_key(VlipLoop *self, PyObject *unused) { return PyLong_FromLong(self->loop.res.model_key); }
 
 static PyObject *VlipLoop_linear_term(VlipLoop *self, PyObject *unused) {
+    if (!ready(self)) return NULL;
     const double *g = api->linear_term(self->loop.mpc);
     if (!g) Py_RETURN_NONE;
     PyObject *out = new_array(2 * self->loop.horizon, 0, NPY_DOUBLE);
@@ -158,6 +171,7 @@ static PyObject *VlipLoop_linear_term(VlipLoop *self, PyObject *unused) {
 }
 
 static PyObject *VlipLoop_log(VlipLoop *self, PyObject *unused) {
+    if (!ready(self)) return NULL;
     return PyTuple_Pack(6, self->num, self->solve_us, self->iterations, self->relinearised, self->status,
                         self->fallback);
 }
