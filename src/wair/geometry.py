@@ -11,8 +11,9 @@ Frames (SI units, radians):
   of every generated function); the slope-aligned pose is ``R_WB = R_WS``, i.e. roll = yaw = 0
   and pitch = -alpha.
 
-Written on Python floats: these run on 3-vectors and 3x3 matrices every control step, where
-NumPy's per-call overhead (``np.cross`` ~20 us) would dominate. Leg inverse kinematics is not
+Written on Python floats (arrays read with one ``tolist``, the same numbers in double precision):
+these run on 3-vectors and 3x3 matrices every control step, where NumPy's per-call overhead
+(``np.cross`` ~20 us, an element read ~0.1 us) would dominate. Leg inverse kinematics is not
 here: it is the generated ``Hrom.leg_states_from_footholds`` (eq. 3 inverted).
 """
 
@@ -63,11 +64,11 @@ def euler_zyx(rotation: np.ndarray) -> np.ndarray:
 
     At pitch = +-pi/2 (gimbal lock) roll and yaw are not unique; roll is then set to 0.
     """
-    r = rotation
-    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-    if abs(r[2, 0]) < 1.0 - 1e-12:
-        return np.array([math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])])
-    return np.array([0.0, pitch, math.atan2(-r[0, 1], r[1, 1])])
+    (r00, r01, _), (r10, r11, _), (r20, r21, r22) = np.asarray(rotation, dtype=float).tolist()
+    pitch = math.asin(max(-1.0, min(1.0, -r20)))
+    if abs(r20) < 1.0 - 1e-12:
+        return np.array([math.atan2(r21, r22), pitch, math.atan2(r10, r00)])
+    return np.array([0.0, pitch, math.atan2(-r01, r11)])
 
 
 def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
@@ -79,15 +80,18 @@ def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
 
 def rotation_log(rotation: np.ndarray) -> np.ndarray:
     """Rotation vector (axis times angle, rad) of a rotation matrix; angle in [0, pi]."""
-    r = rotation
-    cos_angle = max(-1.0, min(1.0, 0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0)))
+    r = np.asarray(rotation, dtype=float)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
+    cos_angle = max(-1.0, min(1.0, 0.5 * (r00 + r11 + r22 - 1.0)))
     angle = math.acos(cos_angle)
-    axis_sin = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    axis_sin = [0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)]
     if angle < 1e-6:
-        return axis_sin  # sin(angle) ~ angle
+        return np.array(axis_sin)  # sin(angle) ~ angle
     if angle < math.pi - 1e-6:
-        return axis_sin * (angle / math.sin(angle))
+        scale = angle / math.sin(angle)
+        return np.array([v * scale for v in axis_sin])
     # Near pi: the axis from the symmetric part, sign from the skew part.
+    axis_sin = np.array(axis_sin)
     sym = 0.5 * (r + np.eye(3))
     axis = np.sqrt(np.clip(np.diag(sym), 0.0, None))
     k = int(np.argmax(axis))

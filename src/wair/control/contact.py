@@ -184,7 +184,7 @@ class ForceDistribution:
                 qp.init(h, self._g, a, b, self._c, self._l, self._u)
                 self._initialised = True
         else:
-            qp.update(b=b, update_preconditioner=False)
+            qp.update_b(b)
         status = qp.solve()
         z = qp.x
         forces = z[:nf].reshape(self.n_feet, 3).copy()

@@ -300,9 +300,8 @@ class CompiledQp:
         self.settings = settings
         self._core = _mpc.DenseQp(n, n_eq, n_in, box, *settings.compiled())
         self._data: dict = {}
-        self.x = self._x_view = (
-            self._core.x()
-        )  # the QP's own storage (read-only): the next solve overwrites it
+        # The QP's own storage (read-only): the next solve overwrites it.
+        self.x = self._x_view = self._core.x()
         self.iterations = 0
         self.exact = False
 
@@ -316,14 +315,19 @@ class CompiledQp:
     def update(self, update_preconditioner: bool = False, **data) -> None:
         """The parts that changed, by ProxSuite's names; the data are kept for the rescue with
         ``QpSettings.rescue`` only."""
-        unknown = sorted(data.keys() - set(self._PARTS))
-        if unknown:
+        if unknown := sorted(data.keys() - set(self._PARTS)):
             raise ValueError(
                 f"update: CompiledQp takes {self._PARTS} and update_preconditioner, got {unknown}"
             )
         self._core.update(*(_dense(data.get(k)) for k in self._PARTS), bool(update_preconditioner))
         if self.settings.rescue:
             self._data |= data
+
+    def update_b(self, b: np.ndarray) -> None:
+        """``update(b=b)`` (the same checks of ``b``) without the keywords' handling: a hot path."""
+        self._core.update(None, None, None, b, None, None, None, None, None, False)
+        if self.settings.rescue:
+            self._data["b"] = b
 
     def forget(self) -> None:
         """Start the next solve cold (the caller rejected this solution)."""

@@ -41,13 +41,18 @@ _FLAGGED = HROM_CHECKS[:-1]
 def leg_margins(legs: list[float], length_min: float, length_max: float, angle_max: float) -> list[float]:
     """Margins to the leg limits of 12 floats [phi, gamma (rad), l (m)] per leg: the least margin
     of each leg (4), then the least length margin (m) and the least angle margin (rad) over the
-    legs; < 0 is a violation. Floats: NumPy is slow on 4 x 3."""
-    m_l, m_a = [], []
+    legs; < 0 is a violation. Floats: NumPy is slow on 4 x 3; and ``b if b < a else a``, which is
+    ``min(a, b)`` to the object (NaN included), is cheaper than the call (``max`` likewise)."""
+    per_leg, least_l, least_a = [], math.inf, math.inf
     for i in (0, 3, 6, 9):
-        length = legs[i + 2]
-        m_l.append(min(length - length_min, length_max - length))
-        m_a.append(angle_max - max(abs(legs[i]), abs(legs[i + 1])))
-    return [*map(min, m_l, m_a), min(math.inf, *m_l), min(math.inf, *m_a)]
+        length, phi, gamma = legs[i + 2], abs(legs[i]), abs(legs[i + 1])
+        short, long = length - length_min, length_max - length
+        m_l = long if long < short else short
+        m_a = angle_max - (gamma if gamma > phi else phi)
+        per_leg.append(m_a if m_a < m_l else m_l)
+        least_l = m_l if m_l < least_l else least_l
+        least_a = m_a if m_a < least_a else least_a
+    return [*per_leg, least_l, least_a]
 
 
 def as_built(out: ControlStep, fan_limit: float, mu: float) -> ControlStep:

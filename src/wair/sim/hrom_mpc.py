@@ -134,7 +134,7 @@ class MpcLoop(HromLoop):
     def control_step(self, res: HromMpcResult) -> tuple[ControlStep, MpcResult]:
         """The ``ControlStep`` and ``MpcResult`` the loop logs and checks, of the MPC's input."""
         x, u, r_sw, mu = self.x, res.u, self.r_sw, self.scenario.mu
-        lam_w = u[:12].reshape(4, 3)[list(self.gait.stance)]
+        lam_w = u[:12].reshape(4, 3).take(self.gait.stance, axis=0)  # the stance rows (take: cheaper)
         lam_s = lam_w @ self.r_ws
         thrusts = u[12:].reshape(4, 3)
         par = self.plant.model.parameter_vector
