@@ -211,6 +211,25 @@ def test_compiled_qp_with_equalities_and_its_certificate():
             assert q.solve() == want, (cls.__name__, seed)
 
 
+def test_compiled_qp_update_b_is_update_of_b_and_a_bad_b_is_refused():
+    """``update_b`` (the force distribution's hot path) solves what ``update(b=...)`` solves, bit for
+    bit, and a ``b`` of the wrong shape is a ValueError through either (not a crash)."""
+    h, g, c, lo, hi, lb, ub = _box_qp(3)
+    a = np.ones((1, 6))
+    qps = [CompiledQp(6, 1, 6, QpSettings(), box=True) for _ in range(2)]
+    for qp in qps:
+        qp.init(h, g, a, np.array([0.5]), c, lo, hi, lb, ub)
+        qp.solve()
+    for b in (0.25, -0.75, 1.5):
+        qps[0].update(b=np.array([b]))
+        qps[1].update_b(np.array([b]))
+        assert qps[0].solve() == qps[1].solve() == "solved"
+        assert qps[0].x.tobytes() == qps[1].x.tobytes()
+    for update in (lambda b: qps[0].update(b=b), qps[1].update_b):
+        with pytest.raises(ValueError):
+            update(np.zeros(3))
+
+
 def test_compiled_qp_keeps_one_read_only_view():
     h, g, c, lo, hi, lb, ub = _box_qp(5)
     qp = CompiledQp(6, 0, 6, QpSettings(rescue=False), box=True)

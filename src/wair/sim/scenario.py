@@ -113,8 +113,7 @@ class Scenario:
     relinearise_dlambda: float = _mpc.RELINEARISE_DLAMBDA
     linearise_about: str = "cop"
     qp_form: str = "dense"
-    # The QP solver of the VLIP MPC's compiled step: ProxSuite, or DAQP in C (dense form only).
-    qp_solver: str = "proxsuite"
+    qp_solver: str = "proxsuite"  # the compiled MPC steps' QP solver: ProxSuite, or DAQP (dense form)
     params: dict = field(default_factory=dict)  # HuskyParams overrides, e.g. {"mass": 9.0}
     # A push on the HROM plant's COM: [x along, y lateral, z normal] N in the slope frame, held
     # over the MPC steps whose interval starts in [push_time, push_time + push_duration).

@@ -343,7 +343,7 @@ PyObject *qp_call(DenseQp *self, PyObject *const *args, Py_ssize_t nargs, bool i
                                               : "update: expected H, g, A, b, C, l, u, l_box, u_box, update_preconditioner");
         return nullptr;
     }
-    PyArrayObject *held[9];
+    PyArrayObject *held[9] = {};  // released at the end: a check that fails early leaves the rest null
     const double *d[9];
     int rc = qp_arrays(self, args, held, d);
     if (rc == 0) {
