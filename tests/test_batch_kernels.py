@@ -3,7 +3,9 @@ remainders and shared inputs included; the SymPy emitter's sincos against mpmath
 
 from __future__ import annotations
 
+import inspect
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -270,3 +272,125 @@ def test_a_kernel_takes_out_as_its_only_keyword() -> None:
     p = PAR.copy()
     with pytest.raises(ValueError, match=r"^Robot.gravity: out must not overlap the input 'p'"):
         kernel(np.zeros(6), p, out=p[:6])
+
+
+def _misaligned(a: np.ndarray) -> np.ndarray:
+    """``a`` in memory one byte off float64 alignment."""
+    copy = np.empty(a.nbytes + 1, np.uint8)[1:].view(np.float64).reshape(a.shape)
+    copy[...] = a
+    assert not copy.flags.aligned
+    return copy
+
+
+def _layouts(a: np.ndarray) -> dict:
+    """The numbers of ``a`` in every layout the kernels read as its native float64 copy."""
+    strided = np.empty((*a.shape[:-1], 2 * a.shape[-1]))[..., ::2]
+    strided[...] = a
+    return {
+        "strided": strided,
+        "misaligned": _misaligned(a),
+        "byte-swapped": a.astype(">f8"),
+        "Fortran order": np.asfortranarray(a),
+        "list": a.tolist(),
+        "subclass": a.view(type("Sub", (np.ndarray,), {})),
+    }
+
+
+@pytest.mark.parametrize("states", [None, 5], ids=["one state", "batch"])
+def test_every_layout_gives_the_bits_of_the_native_array(states: int | None) -> None:
+    """The exact native C-contiguous arrays take a shorter path than any other layout: both give
+    the same bits, and the same error for the same non-finite entry."""
+    kernel = _ext.kernel("mass_matrix_and_bias", "sympy", "Hrom.mass_matrix_and_bias")
+    rng = np.random.default_rng(4)
+    q, v = rng.uniform(-1, 1, (2, states or 1, 6))
+    q, v = (q[0], v[0]) if states is None else (q, v)
+    want = kernel(q, v, PAR)
+    for what, layout in _layouts(v).items():
+        for x, y in zip(kernel(q, layout, PAR), want, strict=True):
+            assert np.array_equal(x, y), what
+    assert all(np.array_equal(x, y) for x, y in zip(kernel(q, v, _misaligned(PAR)), want, strict=True))
+    f32 = v.astype(np.float32)
+    wide = kernel(q, f32.astype(float), PAR)
+    assert all(np.array_equal(x, y) for x, y in zip(kernel(q, f32, PAR), wide, strict=True))
+    bad = v.copy()
+    bad.flat[-2] = np.nan
+    with pytest.raises(ValueError) as native:
+        kernel(q, bad, PAR)
+    assert "argument 'v' contains NaN or inf (flat index" in str(native.value)
+    for what, layout in _layouts(bad).items():
+        with pytest.raises(ValueError) as err:
+            kernel(q, layout, PAR)
+        assert str(err.value) == str(native.value), what
+
+
+def test_the_first_argument_in_error_is_named_whatever_the_layouts() -> None:
+    """A non-finite ``q`` is refused before a ``v`` of the wrong shape, and either before ``out``."""
+    kernel = _ext.kernel("mass_matrix_and_bias", "sympy", "K")
+    q, v = np.full(6, np.nan), np.zeros(7)
+    for args in [(q, v), (q.astype(">f8"), v), (q, np.zeros(6)), (q, _misaligned(np.zeros(6)))]:
+        with pytest.raises(ValueError, match=r"^K: argument 'q' contains NaN or inf \(flat index 0\)$"):
+            kernel(*args, PAR, out=(np.empty(3), np.empty(6)))
+    for v in [np.zeros(7), np.zeros(7).astype(">f8")]:
+        with pytest.raises(
+            ValueError, match=r"^K: argument 'v' must have shape \(6,\) or \(N, 6\), got \(7,\)$"
+        ):
+            kernel(np.zeros(6), v, PAR, out=(np.empty(3), np.empty(6)))
+    with pytest.raises(ValueError, match=r"^K: argument 'v' has a batch of 3 states, others have 2$"):
+        kernel(np.zeros((2, 6)), np.zeros((3, 6)), PAR)
+
+
+def test_the_bound_methods_are_the_methods() -> None:
+    """The dynamics terms of a ``wair.Hrom`` call their kernel without a Python frame
+    (``Compiled._bind``): same results, signature, docstring and errors as the methods."""
+    model, q, v = wair.Hrom(), np.full(6, 0.3), np.full(6, -0.2)
+    for name in ("mass_matrix", "coriolis", "gravity", "bias", "mass_matrix_and_bias"):
+        bound, method = getattr(model, name), getattr(wair.Hrom, name)
+        args = (q,) if name in ("mass_matrix", "gravity") else (q, v)
+        assert bound is not method.__get__(model) and bound.__doc__ == method.__doc__
+        signature = inspect.signature(method.__get__(model))
+        assert [(p.name, p.default) for p in inspect.signature(bound).parameters.values()] == [
+            (p.name, p.default) for p in signature.parameters.values()
+        ]
+        for x, y in zip(_tuple(bound(*args)), _tuple(method(model, *args)), strict=True):
+            assert np.array_equal(x, y)
+        forms = [(args[:-1], {}), ((*args, None, 1), {}), (args, {"q": q}), (args, {"outt": None})]
+        for positional, kw in forms:
+            with pytest.raises(TypeError) as want:
+                method(model, *positional, **kw)
+            with pytest.raises(TypeError, match=f"^{re.escape(str(want.value))}$"):
+                bound(*positional, **kw)
+    assert model.bias(q=q, v=v, out=None).shape == (6,)
+
+    class Scaled(wair.Hrom):
+        def gravity(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+            return 2 * super().gravity(q, out)
+
+    assert np.array_equal(Scaled().gravity(q), 2 * model.gravity(q))
+
+
+def test_a_long_batch_names_the_first_input_in_error_before_any_result() -> None:
+    """A non-finite input of a long batch is refused (by its flat index) before a later argument,
+    ``out`` or a result that is not finite, whatever the layouts."""
+    kernel = _ext.kernel("mass_matrix_and_bias", "sympy", "K")
+    n = 3000
+    q, v = np.zeros((n, 6)), np.zeros((n, 6))
+    v[10] = 1e300  # finite, but h overflows at state 10
+    with pytest.raises(ValueError, match=r"^K: the result 'h' is not finite .* \(state 10 of the batch\)"):
+        kernel(q, v, PAR)
+    q[2500, 3] = np.inf
+    outs = [
+        None,
+        (np.empty(3), np.empty(6)),
+        (np.empty((n, 6, 6)), q),
+        (np.empty((n, 6, 6)), np.empty((n, 6))),
+    ]
+    for v_ in [v, v[:, :5], v[:-1], v.astype(">f8")]:
+        for out in outs:
+            with pytest.raises(
+                ValueError, match=r"^K: argument 'q' contains NaN or inf \(flat index 15003\)$"
+            ):
+                kernel(q, v_, PAR, out=out)
+    q[2500, 3] = 0.0
+    v[2999, 5] = np.nan
+    with pytest.raises(ValueError, match=r"^K: argument 'v' contains NaN or inf \(flat index 17999\)$"):
+        kernel(q, v, PAR)

@@ -12,7 +12,10 @@
  * kernels too: their time step and number of steps are checked by kind (WAIR_STEP, WAIR_COUNT),
  * and a state that stops being finite within the integration is refused, naming the RK4 step.
  * kernel(*inputs, out=...) writes the result into the caller's arrays (given_output says which),
- * for buffers reused from call to call.
+ * for buffers reused from call to call. Inputs that are exact ndarrays of native float64, C-contiguous
+ * and aligned are checked in one pass (fast_inputs), any other by conversion (convert_inputs): the
+ * same numbers, the same errors. bound_method makes a model's method that only passes its inputs
+ * and its parameter vector on a builtin function of the kernel, which skips the method's frame.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -35,7 +38,19 @@ typedef struct {
     const char *emitter;
     PyObject *label;     /* str: what error messages are prefixed with (the API method's name) */
     const char *who;     /* UTF-8 of label, owned by it */
+    npy_intp out_size[WAIR_MAX_OUT]; /* numbers of output j for one state */
+    /* A model's method bound to the kernel (bound_method), else NULL: */
+    PyObject *params;    /* the parameter vector, the last argument of every call */
+    PyObject *method;    /* the method (bound to the model): what a call of another form runs */
+    PyObject *doc;       /* str: the method's text signature and docstring, for def */
+    PyObject *name;      /* str: the method's name, for def */
+    int n_positional;    /* the method's arguments before params */
+    int takes_out;       /* 1 if the method takes out= */
+    PyMethodDef def;     /* the builtin function that calls it */
 } Kernel;
+
+/* "out", interned: keyword names are compared by identity first. */
+static PyObject *out_keyword;
 
 /* States per finiteness check of a batch's outputs: at most 64 x 42 doubles (21 kB, M and h)
  * stay in a 32 kB L1 cache; more states per check make its loops longer and cheaper per entry. */
@@ -49,7 +64,7 @@ typedef struct {
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__)
 __attribute__((target_clones("avx2", "default")))
 #endif
-static int all_finite(const double *x, npy_intp n) {
+static int all_finite_long(const double *x, npy_intp n) {
     const uint64_t exponent = 0x7ff0000000000000ULL, exponent_one = 0x0010000000000000ULL;
     uint64_t carry[4] = {0, 0, 0, 0}; /* four chains: the loop runs at the loads' rate */
     npy_intp k = 0;
@@ -58,6 +73,27 @@ static int all_finite(const double *x, npy_intp n) {
             uint64_t bits;
             memcpy(&bits, &x[k + j], sizeof bits);
             carry[j & 3] |= (bits & exponent) + exponent_one;
+        }
+    for (; k < n; k++) {
+        uint64_t bits;
+        memcpy(&bits, &x[k], sizeof bits);
+        carry[0] |= (bits & exponent) + exponent_one;
+    }
+    return !((carry[0] | carry[1] | carry[2] | carry[3]) >> 63);
+}
+
+/* all_finite_long, inline for the few numbers of one state (no call through the dispatch), by
+ * fours that SSE2 takes two at a time. */
+static inline int all_finite(const double *x, npy_intp n) {
+    if (n >= 32) return all_finite_long(x, n);
+    const uint64_t exponent = 0x7ff0000000000000ULL, exponent_one = 0x0010000000000000ULL;
+    uint64_t carry[4] = {0, 0, 0, 0};
+    npy_intp k = 0;
+    for (; k + 4 <= n; k += 4)
+        for (int j = 0; j < 4; j++) {
+            uint64_t bits;
+            memcpy(&bits, &x[k + j], sizeof bits);
+            carry[j] |= (bits & exponent) + exponent_one;
         }
     for (; k < n; k++) {
         uint64_t bits;
@@ -206,7 +242,7 @@ static PyArrayObject *convert(const char *who, const char *name, int n, int batc
         return NULL;
     }
     const double *data = (const double *)PyArray_DATA(arr);
-    npy_intp total = PyArray_SIZE(arr);
+    npy_intp total = *batch >= 0 ? *batch * n : n;
     if (!all_finite(data, total)) {
         PyErr_Format(PyExc_ValueError, "%s: argument '%s' contains NaN or inf (flat index %ld)", who, name,
                      (long)first_non_finite(data, total));
@@ -278,17 +314,11 @@ static void integration_error(Kernel *self, int status, npy_intp bad_k) {
  * checked by chunks of CHECK_CHUNK states, while their outputs are in cache. An integrator's
  * nonzero status is refused at once. Returns 0, or -1 with a ValueError naming the output (or
  * the RK4 step) and the state. */
-static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches, npy_intp batch, PyObject **outs) {
+static int evaluate(Kernel *self, const double **in, const npy_intp *batches, npy_intp batch, PyObject **outs) {
     const wair_function_info *info = self->info;
-    const double *in[WAIR_MAX_IN];
     double *out[WAIR_MAX_OUT];
-    npy_intp out_size[WAIR_MAX_OUT];
-    for (int i = 0; i < info->n_in; i++) in[i] = (const double *)PyArray_DATA(arrs[i]);
-    for (int j = 0; j < info->n_out; j++) {
-        out[j] = (double *)PyArray_DATA((PyArrayObject *)outs[j]);
-        out_size[j] = 1;
-        for (int d = 0; d < info->out_ndim[j]; d++) out_size[j] *= info->out_shape[j][d];
-    }
+    const npy_intp *out_size = self->out_size;
+    for (int j = 0; j < info->n_out; j++) out[j] = (double *)PyArray_DATA((PyArrayObject *)outs[j]);
     npy_intp bad_k = -1;
     int bad_j = -1, status = 0;
     if (batch < 0) {
@@ -343,14 +373,14 @@ static int evaluate(Kernel *self, PyArrayObject **arrs, const npy_intp *batches,
     return -1;
 }
 
-/* 1 if the memory of a and b overlaps (both C-contiguous: their data are [start, start + size)). */
-static int overlap(PyArrayObject *a, PyArrayObject *b) {
-    const char *a0 = PyArray_BYTES(a), *b0 = PyArray_BYTES(b);
-    npy_intp na = PyArray_ITEMSIZE(a), nb = PyArray_ITEMSIZE(b);
-    for (int d = 0; d < PyArray_NDIM(a); d++) na *= PyArray_DIM(a, d);
-    for (int d = 0; d < PyArray_NDIM(b); d++) nb *= PyArray_DIM(b, d);
-    return na > 0 && nb > 0 && a0 < b0 + nb && b0 < a0 + na;
-}
+/* The memory of a C-contiguous array: the bytes [lo, lo + size). */
+typedef struct {
+    const char *lo;
+    npy_intp size;
+} span;
+
+/* 1 if the memory of a and b overlaps. */
+static inline int overlap(span a, span b) { return a.size > 0 && b.size > 0 && a.lo < b.lo + b.size && b.lo < a.lo + a.size; }
 
 /* The ValueError of the caller's output j, `obj`: `why` it is refused, what it should be (`nd`, `dims`),
  * what it is. Named "out", or "out[j] ('M')". */
@@ -374,11 +404,19 @@ static void out_error(Kernel *self, int j, PyObject *obj, const char *why, int n
     Py_XDECREF(dtype);
 }
 
-/* The caller's output j, `obj`, checked: an ndarray (not masked) of native float64, of shape `dims`,
- * C-contiguous, aligned, writeable, overlapping neither an input nor an earlier output. Returns a
- * new reference, or NULL with a ValueError naming it (out_error). */
-static PyObject *given_output(Kernel *self, int j, PyObject *obj, int nd, const npy_intp *dims, PyArrayObject **arrs,
-                              PyObject **outs) {
+/* 1 if the nd sizes of a and b are equal. */
+static inline int same_shape(const npy_intp *a, const npy_intp *b, int nd) {
+    for (int d = 0; d < nd; d++)
+        if (a[d] != b[d]) return 0;
+    return 1;
+}
+
+/* The caller's output j, `obj`, checked: an ndarray (not masked) of native float64, of shape `dims`
+ * (`size` numbers), C-contiguous, aligned, writeable, overlapping neither an input (`ins`) nor an
+ * earlier output (`spans`, where its own is put). Returns a new reference, or NULL with a ValueError
+ * naming it (out_error). */
+static PyObject *given_output(Kernel *self, int j, PyObject *obj, int nd, const npy_intp *dims, npy_intp size,
+                              const span *ins, span *spans) {
     const wair_function_info *info = self->info;
     int masked = is_masked_array(obj);
     if (masked < 0) return NULL;
@@ -388,17 +426,18 @@ static PyObject *given_output(Kernel *self, int j, PyObject *obj, int nd, const 
     if (!PyArray_Check(obj)) why = "is not an array";
     else if (masked) why = "is a masked array";
     else if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a)) why = "must have dtype float64 (native byte order)";
-    else if (PyArray_NDIM(a) != nd || memcmp(PyArray_DIMS(a), dims, (size_t)nd * sizeof *dims)) why = "has the wrong shape";
+    else if (PyArray_NDIM(a) != nd || !same_shape(PyArray_DIMS(a), dims, nd)) why = "has the wrong shape";
     else if (!PyArray_IS_C_CONTIGUOUS(a)) why = "must be C-contiguous";
     else if (!PyArray_ISALIGNED(a)) why = "must be aligned";
     else if (!PyArray_ISWRITEABLE(a)) why = "must be writeable";
+    if (!why) spans[j] = (span){PyArray_BYTES(a), size * (npy_intp)sizeof(double)};
     for (int i = 0; i < info->n_in && !why; i++)
-        if (overlap(a, arrs[i])) {
+        if (overlap(spans[j], ins[i])) {
             snprintf(buf, sizeof buf, "must not overlap the input '%s'", info->in_names[i]);
             why = buf;
         }
     for (int k = 0; k < j && !why; k++)
-        if (overlap(a, (PyArrayObject *)outs[k])) {
+        if (overlap(spans[j], spans[k])) {
             snprintf(buf, sizeof buf, "must not overlap out[%d] ('%s')", k, info->out_names[k]);
             why = buf;
         }
@@ -409,7 +448,7 @@ static PyObject *given_output(Kernel *self, int j, PyObject *obj, int nd, const 
 
 /* outs[j]: fresh arrays, or the caller's `out` (NULL: none; an array for one output, a tuple of
  * n_out arrays for more), checked by given_output. Returns 0, or -1 with an exception. */
-static int outputs(Kernel *self, PyObject *out, PyArrayObject **arrs, npy_intp batch, PyObject **outs) {
+static int outputs(Kernel *self, PyObject *out, const span *ins, npy_intp batch, PyObject **outs) {
     const wair_function_info *info = self->info;
     int one = out && info->n_out == 1 && !PyTuple_Check(out);
     if (out && !one && !(PyTuple_Check(out) && PyTuple_GET_SIZE(out) == info->n_out)) {
@@ -417,14 +456,72 @@ static int outputs(Kernel *self, PyObject *out, PyArrayObject **arrs, npy_intp b
                      info->n_out == 1 ? "an array or " : "", info->n_out, Py_TYPE(out)->tp_name);
         return -1;
     }
+    span spans[WAIR_MAX_OUT];
     for (int j = 0; j < info->n_out; j++) {
         npy_intp dims[4];
         int nd = 0;
         if (batch >= 0) dims[nd++] = batch;
         for (int d = 0; d < info->out_ndim[j]; d++) dims[nd++] = info->out_shape[j][d];
+        npy_intp size = (batch >= 0 ? batch : 1) * self->out_size[j];
         if (!out) outs[j] = new_output(self->who, info->out_names[j], nd, dims, batch);
-        else outs[j] = given_output(self, j, one ? out : PyTuple_GET_ITEM(out, j), nd, dims, arrs, outs);
+        else outs[j] = given_output(self, j, one ? out : PyTuple_GET_ITEM(out, j), nd, dims, size, ins, spans);
         if (!outs[j]) return -1;
+    }
+    return 0;
+}
+
+/* The inputs as the C reads them, checked in one pass where each is already so: an exact ndarray of
+ * native float64, C-contiguous and aligned, of kind real, of shape (n,) or (but the parameter
+ * vector) (N, n) with one N, finite. Returns 1 with their data in `in`, batches[i], *batch and
+ * their spans; 0 if any is not so, and convert_inputs takes every input from the first (the same
+ * data, or the error it raises). */
+static int fast_inputs(Kernel *self, PyObject *const *args, const double **in, npy_intp *batches, npy_intp *batch,
+                       span *ins) {
+    const wair_function_info *info = self->info;
+    for (int i = 0; i < info->n_in; i++) {
+        PyArrayObject *a = (PyArrayObject *)args[i];
+        if (!PyArray_CheckExact(args[i]) || PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a) ||
+            !PyArray_CHKFLAGS(a, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED) || info->in_kinds[i] != WAIR_REAL)
+            return 0;
+        int n = info->in_sizes[i], nd = PyArray_NDIM(a);
+        const npy_intp *dims = PyArray_DIMS(a);
+        npy_intp states = -1;
+        if (nd == 2 && dims[1] == n && i < info->n_in - 1) states = dims[0];
+        else if (nd != 1 || dims[0] != n) return 0;
+        if (states >= 0 && *batch >= 0 && states != *batch) return 0;
+        if (states >= 0) *batch = states;
+        npy_intp size = (states >= 0 ? states : 1) * n;
+        in[i] = (const double *)PyArray_DATA(a);
+        if (!all_finite(in[i], size)) return 0;
+        batches[i] = states;
+        ins[i] = (span){PyArray_BYTES(a), size * (npy_intp)sizeof(double)};
+    }
+    return 1;
+}
+
+/* Every input converted and checked (convert, check_kind), in order: their data in `in` (owned by
+ * arrs[i]), batches[i], *batch and their spans. Returns 0, or -1 with the first error. */
+static int convert_inputs(Kernel *self, PyObject *const *args, PyArrayObject **arrs, const double **in,
+                          npy_intp *batches, npy_intp *batch, span *ins) {
+    const wair_function_info *info = self->info;
+    *batch = -1;
+    for (int i = 0; i < info->n_in; i++) {
+        /* The last argument, the parameter vector, is never batched. */
+        arrs[i] = convert(self->who, info->in_names[i], info->in_sizes[i], i < info->n_in - 1, args[i], &batches[i]);
+        if (!arrs[i]) return -1;
+        if (info->in_kinds[i] != WAIR_REAL && check_kind(self->who, info->in_names[i], info->in_kinds[i], arrs[i]) < 0)
+            return -1;
+        if (batches[i] >= 0) {
+            if (*batch >= 0 && batches[i] != *batch) {
+                PyErr_Format(PyExc_ValueError, "%s: argument '%s' has a batch of %ld states, others have %ld",
+                             self->who, info->in_names[i], (long)batches[i], (long)*batch);
+                return -1;
+            }
+            *batch = batches[i];
+        }
+        npy_intp size = (batches[i] >= 0 ? batches[i] : 1) * info->in_sizes[i];
+        in[i] = (const double *)PyArray_DATA(arrs[i]);
+        ins[i] = (span){PyArray_BYTES(arrs[i]), size * (npy_intp)sizeof(double)};
     }
     return 0;
 }
@@ -438,25 +535,14 @@ static PyObject *call(Kernel *self, PyObject *const *args, Py_ssize_t nargs, PyO
     }
     PyArrayObject *arrs[WAIR_MAX_IN] = {0};
     PyObject *outs[WAIR_MAX_OUT] = {0};
+    const double *in[WAIR_MAX_IN];
     npy_intp batches[WAIR_MAX_IN];
     npy_intp batch = -1;
     PyObject *result = NULL;
-    for (int i = 0; i < info->n_in; i++) {
-        /* The last argument, the parameter vector, is never batched. */
-        arrs[i] = convert(self->who, info->in_names[i], info->in_sizes[i], i < info->n_in - 1, args[i], &batches[i]);
-        if (!arrs[i]) goto done;
-        if (info->in_kinds[i] != WAIR_REAL && check_kind(self->who, info->in_names[i], info->in_kinds[i], arrs[i]) < 0)
-            goto done;
-        if (batches[i] >= 0) {
-            if (batch >= 0 && batches[i] != batch) {
-                PyErr_Format(PyExc_ValueError, "%s: argument '%s' has a batch of %ld states, others have %ld",
-                             self->who, info->in_names[i], (long)batches[i], (long)batch);
-                goto done;
-            }
-            batch = batches[i];
-        }
-    }
-    if (outputs(self, out, arrs, batch, outs) < 0 || evaluate(self, arrs, batches, batch, outs) < 0) goto done;
+    span ins[WAIR_MAX_IN];
+    if (!fast_inputs(self, args, in, batches, &batch, ins) && convert_inputs(self, args, arrs, in, batches, &batch, ins) < 0)
+        goto done;
+    if (outputs(self, out, ins, batch, outs) < 0 || evaluate(self, in, batches, batch, outs) < 0) goto done;
     if (out && info->n_out > 1) {
         result = Py_NewRef(out); /* the caller's tuple of arrays, itself */
     } else if (info->n_out == 1) {
@@ -484,7 +570,7 @@ static PyObject *Kernel_vectorcall(PyObject *callable, PyObject *const *args, si
     Py_ssize_t nkw = kwnames ? PyTuple_GET_SIZE(kwnames) : 0;
     for (Py_ssize_t k = 0; k < nkw; k++) {
         PyObject *key = PyTuple_GET_ITEM(kwnames, k);
-        if (PyUnicode_CompareWithASCIIString(key, "out") != 0) {
+        if (key != out_keyword && PyUnicode_CompareWithASCIIString(key, "out") != 0) {
             PyErr_Format(PyExc_TypeError, "%s: unexpected keyword argument '%U': the inputs are positional, then out=",
                          self->who, key);
             return NULL;
@@ -498,9 +584,25 @@ static PyObject *Kernel_repr(Kernel *self) {
     return PyUnicode_FromFormat("<wair kernel %s (%s) as %U>", self->info->name, self->emitter, self->label);
 }
 
+static int Kernel_traverse(Kernel *self, visitproc visit, void *arg) {
+    Py_VISIT(self->params);
+    Py_VISIT(self->method);
+    return 0;
+}
+
+static int Kernel_clear(Kernel *self) {
+    Py_CLEAR(self->params);
+    Py_CLEAR(self->method);
+    return 0;
+}
+
 static void Kernel_dealloc(Kernel *self) {
+    PyObject_GC_UnTrack(self);
+    Kernel_clear(self);
+    Py_XDECREF(self->doc);
+    Py_XDECREF(self->name);
     Py_XDECREF(self->label);
-    Py_TYPE(self)->tp_free((PyObject *)self);
+    PyObject_GC_Del(self);
 }
 
 static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
@@ -547,7 +649,7 @@ static PyTypeObject KernelType = {
     PyVarObject_HEAD_INIT(NULL, 0)
     .tp_name = "wair.kernels._ext.Kernel",
     .tp_basicsize = sizeof(Kernel),
-    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_VECTORCALL,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_VECTORCALL | Py_TPFLAGS_HAVE_GC,
     .tp_doc = "A generated C function: kernel(*inputs, out=None). With out (an array, or a tuple of one array "
               "per output, of the result's shapes, float64, C-contiguous, writeable, overlapping no input) the "
               "result is written there and out returned; on an error its contents are unspecified.",
@@ -555,8 +657,34 @@ static PyTypeObject KernelType = {
     .tp_call = PyVectorcall_Call,
     .tp_repr = (reprfunc)Kernel_repr,
     .tp_dealloc = (destructor)Kernel_dealloc,
+    .tp_traverse = (traverseproc)Kernel_traverse,
+    .tp_clear = (inquiry)Kernel_clear,
     .tp_getset = Kernel_getset,
 };
+
+/* A new Kernel of `info` evaluated by fn (and batch), errors prefixed with `label`; NULL on error. */
+static Kernel *new_kernel(const wair_function_info *info, wair_kernel fn, wair_batch batch, const char *emitter,
+                          PyObject *label) {
+    const char *who = PyUnicode_AsUTF8(label);
+    Kernel *k = who ? PyObject_GC_New(Kernel, &KernelType) : NULL;
+    if (!k) return NULL;
+    k->vectorcall = Kernel_vectorcall;
+    k->label = Py_NewRef(label);
+    k->who = who;
+    k->info = info;
+    k->fn = fn;
+    k->batch = batch;
+    k->emitter = emitter;
+    for (int j = 0; j < info->n_out; j++) {
+        k->out_size[j] = 1;
+        for (int d = 0; d < info->out_ndim[j]; d++) k->out_size[j] *= info->out_shape[j][d];
+    }
+    k->params = k->method = k->doc = k->name = NULL;
+    k->n_positional = k->takes_out = 0;
+    memset(&k->def, 0, sizeof k->def);
+    PyObject_GC_Track(k);
+    return k;
+}
 
 static PyObject *kernel(PyObject *module, PyObject *args) {
     const char *name, *emitter;
@@ -572,25 +700,68 @@ static PyObject *kernel(PyObject *module, PyObject *args) {
     }
     for (int f = 0; f < WAIR_N_FUNCTIONS; f++) {
         if (strcmp(WAIR_FUNCTIONS[f].name, name) == 0) {
+            const wair_function_info *info = &WAIR_FUNCTIONS[f];
             PyObject *who = label ? Py_NewRef(label) : PyUnicode_FromString(name);
-            const char *who_c = who ? PyUnicode_AsUTF8(who) : NULL;
-            Kernel *k = who_c ? PyObject_New(Kernel, &KernelType) : NULL;
-            if (!k) {
-                Py_XDECREF(who);
-                return NULL;
-            }
-            k->vectorcall = Kernel_vectorcall;
-            k->label = who;
-            k->who = who_c;
-            k->info = &WAIR_FUNCTIONS[f];
-            k->fn = use_casadi ? WAIR_FUNCTIONS[f].casadi : WAIR_FUNCTIONS[f].sympy;
-            k->batch = !vectorised ? NULL : use_casadi ? WAIR_FUNCTIONS[f].casadi_batch : WAIR_FUNCTIONS[f].sympy_batch;
-            k->emitter = use_casadi ? "casadi" : "sympy";
+            if (!who) return NULL;
+            Kernel *k = new_kernel(info, use_casadi ? info->casadi : info->sympy,
+                                   !vectorised ? NULL : use_casadi ? info->casadi_batch : info->sympy_batch,
+                                   use_casadi ? "casadi" : "sympy", who);
+            Py_DECREF(who);
             return (PyObject *)k;
         }
     }
     PyErr_Format(PyExc_ValueError, "no generated function named '%s'", name);
     return NULL;
+}
+
+/* A call of a bound method (bound_method): method(*inputs[, out=out]) is kernel(*inputs, params[,
+ * out=out]), without the method's Python frame; any other form of call (keywords, a positional out)
+ * is the method's own, with its errors. */
+static PyObject *bound_call(PyObject *obj, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
+    Kernel *self = (Kernel *)obj;
+    if (!self->method || !self->params) { /* cleared by the garbage collector */
+        PyErr_Format(PyExc_ReferenceError, "%s: the model of this method is gone", self->who);
+        return NULL;
+    }
+    Py_ssize_t nkw = kwnames ? PyTuple_GET_SIZE(kwnames) : 0;
+    if (nargs != self->n_positional || nkw > 1 || (nkw && !(self->takes_out && PyTuple_GET_ITEM(kwnames, 0) == out_keyword)))
+        return PyObject_Vectorcall(self->method, args, (size_t)nargs, kwnames);
+    PyObject *inputs[WAIR_MAX_IN];
+    for (Py_ssize_t i = 0; i < nargs; i++) inputs[i] = args[i];
+    inputs[nargs] = self->params;
+    PyObject *out = nkw ? args[nargs] : NULL;
+    return call(self, inputs, nargs + 1, out == Py_None ? NULL : out);
+}
+
+/* bound_method(kernel, params, method, n_positional, takes_out, name, doc, module): a builtin
+ * function `name` (docstring and text signature `doc`, of `module`) that calls `kernel` with the
+ * arguments and params last, as `method` (bound to its model) does; see bound_call. */
+static PyObject *bound_method(PyObject *module, PyObject *args) {
+    Kernel *kernel;
+    PyObject *params, *method, *name, *doc, *owner;
+    int n_positional, takes_out;
+    if (!PyArg_ParseTuple(args, "O!OOipUUU", &KernelType, &kernel, &params, &method, &n_positional, &takes_out, &name,
+                          &doc, &owner))
+        return NULL;
+    if (n_positional < 0 || n_positional + 1 != kernel->info->n_in || !PyCallable_Check(method)) {
+        PyErr_Format(PyExc_ValueError, "bound_method: %s takes %d inputs and params, not %d and params",
+                     kernel->info->name, kernel->info->n_in - 1, n_positional);
+        return NULL;
+    }
+    const char *name_c = PyUnicode_AsUTF8(name), *doc_c = PyUnicode_AsUTF8(doc);
+    Kernel *k = name_c && doc_c ? new_kernel(kernel->info, kernel->fn, kernel->batch, kernel->emitter, kernel->label)
+                                : NULL;
+    if (!k) return NULL;
+    k->params = Py_NewRef(params);
+    k->method = Py_NewRef(method);
+    k->name = Py_NewRef(name);
+    k->doc = Py_NewRef(doc);
+    k->n_positional = n_positional;
+    k->takes_out = takes_out;
+    k->def = (PyMethodDef){name_c, (PyCFunction)(void (*)(void))bound_call, METH_FASTCALL | METH_KEYWORDS, doc_c};
+    PyObject *function = PyCFunction_NewEx(&k->def, (PyObject *)k, owner);
+    Py_DECREF(k);
+    return function;
 }
 
 static PyObject *states(PyObject *module, PyObject *args) {
@@ -671,6 +842,11 @@ static PyMethodDef methods[] = {
      "error messages start with `label`. Its batches run vectorised across states where the function has such a "
      "batch (models.functions.VECTORISED) unless `vectorised` is False, else as a loop of one-state calls."},
     {"names", names, METH_NOARGS, "Names of every generated function."},
+    {"bound_method", bound_method, METH_VARARGS,
+     "bound_method(kernel, params, method, n_positional, takes_out, name, doc, module) -> a builtin function "
+     "`name` of `module` (text signature and docstring `doc`) that calls kernel(*inputs, params, out=out) for "
+     "method(*inputs, out=out) with n_positional inputs (out= only if takes_out): the method without its Python "
+     "frame. A call of another form runs `method` itself."},
     {"zoh_series", zoh_series, METH_VARARGS,
      "zoh_series(a, dt) -> (e^(a dt), int_0^dt e^(a s) ds) of a square float64 array (inf where it overflows)."},
     {"states", states, METH_VARARGS,
@@ -684,6 +860,8 @@ static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_ext", "Generated HR
 PyMODINIT_FUNC PyInit__ext(void) {
     import_array();
     if (PyType_Ready(&KernelType) < 0) return NULL;
+    out_keyword = PyUnicode_InternFromString("out");
+    if (!out_keyword) return NULL;
     PyObject *m = PyModule_Create(&module);
     if (!m) return NULL;
     Py_INCREF(&KernelType);
