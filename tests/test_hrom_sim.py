@@ -490,3 +490,34 @@ def test_hrom_sweep_writes_the_feasibility_map(tmp_path) -> None:
     ratio = float(rows[0]["thrust_needed_max_N"]) / least.min_max_fan_thrust_N
     assert float(rows[0]["needed_over_static"]) == pytest.approx(ratio, rel=1e-12) and ratio > 2.0
     assert rows[1]["static_min_total_N"] == "" and rows[1]["static_feasible"] == "0"
+
+
+@pytest.mark.parametrize("controller", ["vlip", "hrom-mpc"])
+def test_a_loop_step_makes_no_reference_cycles_so_the_collector_may_pause(controller: str) -> None:
+    """``drive`` pauses the cyclic collector over the steps (``collector_paused``): that is safe
+    only if the steps leave no cyclic garbage, so what a run leaves for the collector must not
+    grow with its steps; and the collector is back as it was, however the run ends."""
+    import gc
+
+    from wair.control.hrom import HromSettings
+    from wair.sim.hrom import run_hrom
+
+    def cyclic_garbage(duration: float) -> int:
+        gc.collect()
+        run_hrom(Scenario(duration=duration), HromSettings(controller=controller), compare_vlip=False)
+        return gc.collect()
+
+    cyclic_garbage(0.3)  # first-use caches and imports
+    short = cyclic_garbage(0.3)
+    assert cyclic_garbage(3.0) - short < 10  # ten times the steps, no more garbage
+    assert gc.isenabled()
+
+    def fail(done: int, total: int) -> None:
+        raise KeyboardInterrupt
+
+    for enabled in (True, False):
+        (gc.enable if enabled else gc.disable)()
+        with pytest.raises(KeyboardInterrupt):
+            run_hrom(Scenario(duration=0.1), HromSettings(controller=controller), progress=fail)
+        assert gc.isenabled() is enabled
+    gc.enable()

@@ -16,9 +16,11 @@ Without either the loop does exactly what it did before they existed, bit for bi
 
 from __future__ import annotations
 
+import gc
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -281,18 +283,35 @@ class HromLoop:
         return LoopResult(log, flags, stop, self.gait.steps, wall, timings)
 
 
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off over a loop's steps, and back as it was after, however
+    they end. A step creates no reference cycles (``tests/test_hrom_sim.py`` holds that): its
+    objects go by reference counting, and the collector's full passes over every object of the
+    process find nothing to collect (measured: up to 90 ms of a 160 ms run when they fall in it,
+    with what a command-line run has loaded)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def drive(loop: HromLoop, progress: Callable[[int, int], None] | None = None) -> LoopResult:
     """Run ``loop`` (any subclass of ``HromLoop``) over its scenario's MPC steps until the end or
     a stop; ``progress(done, total)`` about a hundred times, in MPC steps. The loop's result."""
     t_wall, n = time.perf_counter(), loop.scenario.steps
     every, stop, rows = max(1, n // 100), None, n
-    for k in range(n):
-        stop = loop.step(k)
-        if stop is not None:
-            rows = k + 1
-            break
-        if progress is not None and (k % every == 0 or k == n - 1):
-            progress(k + 1, n)
+    with collector_paused():
+        for k in range(n):
+            stop = loop.step(k)
+            if stop is not None:
+                rows = k + 1
+                break
+            if progress is not None and (k % every == 0 or k == n - 1):
+                progress(k + 1, n)
     if stop is not None and progress is not None:
         progress(n, n)
     return loop.result(rows, stop, time.perf_counter() - t_wall)
