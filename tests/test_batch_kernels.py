@@ -3,9 +3,7 @@ remainders and shared inputs included; the SymPy emitter's sincos against mpmath
 
 from __future__ import annotations
 
-import inspect
 import math
-import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -339,33 +337,16 @@ def test_the_first_argument_in_error_is_named_whatever_the_layouts() -> None:
         kernel(np.zeros((2, 6)), np.zeros((3, 6)), PAR)
 
 
-def test_the_bound_methods_are_the_methods() -> None:
-    """The dynamics terms of a ``wair.Hrom`` call their kernel without a Python frame
-    (``Compiled._bind``): same results, signature, docstring and errors as the methods."""
-    model, q, v = wair.Hrom(), np.full(6, 0.3), np.full(6, -0.2)
-    for name in ("mass_matrix", "coriolis", "gravity", "bias", "mass_matrix_and_bias"):
-        bound, method = getattr(model, name), getattr(wair.Hrom, name)
-        args = (q,) if name in ("mass_matrix", "gravity") else (q, v)
-        assert bound is not method.__get__(model) and bound.__doc__ == method.__doc__
-        signature = inspect.signature(method.__get__(model))
-        assert [(p.name, p.default) for p in inspect.signature(bound).parameters.values()] == [
-            (p.name, p.default) for p in signature.parameters.values()
-        ]
-        for x, y in zip(_tuple(bound(*args)), _tuple(method(model, *args)), strict=True):
-            assert np.array_equal(x, y)
-        forms = [(args[:-1], {}), ((*args, None, 1), {}), (args, {"q": q}), (args, {"outt": None})]
-        for positional, kw in forms:
-            with pytest.raises(TypeError) as want:
-                method(model, *positional, **kw)
-            with pytest.raises(TypeError, match=f"^{re.escape(str(want.value))}$"):
-                bound(*positional, **kw)
-    assert model.bias(q=q, v=v, out=None).shape == (6,)
+def test_the_dynamics_terms_are_the_class_methods_so_a_patch_reaches_every_model() -> None:
+    """A model's dynamics terms are its class's methods (no per-instance copies): a patch of the
+    class, as a user's test makes, reaches models made before it and after it."""
+    from unittest import mock
 
-    class Scaled(wair.Hrom):
-        def gravity(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-            return 2 * super().gravity(q, out)
-
-    assert np.array_equal(Scaled().gravity(q), 2 * model.gravity(q))
+    model, q = wair.Hrom(), np.full(6, 0.3)
+    with mock.patch.object(wair.Hrom, "gravity", return_value="patched"):
+        assert model.gravity(q) == "patched" and wair.Hrom().gravity(q) == "patched"
+    assert np.array_equal(model.gravity(q), wair.Hrom.gravity(model, q))
+    assert "gravity" not in vars(model)
 
 
 def test_a_long_batch_names_the_first_input_in_error_before_any_result() -> None:

@@ -85,7 +85,6 @@ class Hrom(Compiled):
         self._foothold_state_derivative = k("foothold_state_derivative")
         self._linearise = k("linearise", "foothold_linearise")
         self._discretise = k("discretise", "foothold_linearise")
-        self._bind(Hrom, "mass_matrix", "coriolis", "gravity", "bias", "mass_matrix_and_bias")
 
     def mass_matrix(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """M(q), 6x6 (eqs. 7-8): kg on the position block, kg m^2 on the angle block. ``out``: see

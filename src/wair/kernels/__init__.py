@@ -3,9 +3,7 @@ classes (emitter choice and the parameter vector)."""
 
 from __future__ import annotations
 
-import inspect
 from importlib.util import find_spec
-from types import MethodType
 
 import numpy as np
 
@@ -74,26 +72,3 @@ class Compiled:
     def _method_kernel(self, method: str, name: str | None = None) -> _ext.Kernel:
         """The kernel ``name`` (default ``method``) whose errors name the method ``Class.method``."""
         return self.kernel(method if name is None else name, f"{type(self).__name__}.{method}")
-
-    def _bind(self, cls: type, *methods: str) -> None:
-        """Makes each of ``methods`` of ``cls``, each ``return self._<method>(<its inputs>, self._p[,
-        out=out])``, this instance's builtin function of that kernel and the parameter vector
-        (``_ext.bound_method``): a call skips the method's Python frame (~50 ns of a ~250 ns call).
-        Same arguments, docstring, signature (less annotations), result and errors: a call of another
-        form (keywords, a positional ``out``) runs the method itself. A subclass's override is left
-        as it is. The builtin holds the method, so a model is freed by the cyclic garbage collector."""
-        for method in methods:
-            function = getattr(cls, method)
-            if getattr(type(self), method) is not function:
-                continue
-            signature = inspect.signature(function)
-            parameters = [p.replace(annotation=p.empty) for p in signature.parameters.values()]
-            text = str(signature.replace(parameters=parameters, return_annotation=signature.empty))
-            inputs = [p.name for p in parameters[1:] if p.name != "out"]
-            takes_out = "out" in signature.parameters
-            doc = f"{method}($self{text[len('(self') :]}\n--\n\n{function.__doc__}"
-            bound = MethodType(function, self)
-            kernel = getattr(self, f"_{method}")
-            module = cls.__module__
-            builtin = _ext.bound_method(kernel, self._p, bound, len(inputs), takes_out, method, doc, module)
-            setattr(self, method, builtin)

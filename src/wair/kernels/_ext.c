@@ -14,8 +14,7 @@
  * kernel(*inputs, out=...) writes the result into the caller's arrays (given_output says which),
  * for buffers reused from call to call. Inputs that are exact ndarrays of native float64, C-contiguous
  * and aligned are checked in one pass (fast_inputs), any other by conversion (convert_inputs): the
- * same numbers, the same errors. bound_method makes a model's method that only passes its inputs
- * and its parameter vector on a builtin function of the kernel, which skips the method's frame.
+ * same numbers, the same errors.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -39,14 +38,6 @@ typedef struct {
     PyObject *label;     /* str: what error messages are prefixed with (the API method's name) */
     const char *who;     /* UTF-8 of label, owned by it */
     npy_intp out_size[WAIR_MAX_OUT]; /* numbers of output j for one state */
-    /* A model's method bound to the kernel (bound_method), else NULL: */
-    PyObject *params;    /* the parameter vector, the last argument of every call */
-    PyObject *method;    /* the method (bound to the model): what a call of another form runs */
-    PyObject *doc;       /* str: the method's text signature and docstring, for def */
-    PyObject *name;      /* str: the method's name, for def */
-    int n_positional;    /* the method's arguments before params */
-    int takes_out;       /* 1 if the method takes out= */
-    PyMethodDef def;     /* the builtin function that calls it */
 } Kernel;
 
 /* "out", interned: keyword names are compared by identity first. */
@@ -584,25 +575,9 @@ static PyObject *Kernel_repr(Kernel *self) {
     return PyUnicode_FromFormat("<wair kernel %s (%s) as %U>", self->info->name, self->emitter, self->label);
 }
 
-static int Kernel_traverse(Kernel *self, visitproc visit, void *arg) {
-    Py_VISIT(self->params);
-    Py_VISIT(self->method);
-    return 0;
-}
-
-static int Kernel_clear(Kernel *self) {
-    Py_CLEAR(self->params);
-    Py_CLEAR(self->method);
-    return 0;
-}
-
 static void Kernel_dealloc(Kernel *self) {
-    PyObject_GC_UnTrack(self);
-    Kernel_clear(self);
-    Py_XDECREF(self->doc);
-    Py_XDECREF(self->name);
     Py_XDECREF(self->label);
-    PyObject_GC_Del(self);
+    Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
 static PyObject *Kernel_get_signature(Kernel *self, void *closure) {
@@ -625,18 +600,32 @@ static PyObject *Kernel_get_label(Kernel *self, void *closure) { return Py_NewRe
 
 static PyObject *Kernel_get_vectorised(Kernel *self, void *closure) { return PyBool_FromLong(self->batch != NULL); }
 
+static void capsule_free(PyObject *capsule) { PyMem_Free((void *)PyCapsule_GetName(capsule)); }
+
 /* The generated function itself, for compiled code that calls it (the closed loops): a capsule
- * "wair.kernel" of the registry's wair_kernel, int (*)(const double **in, double **out). */
+ * named "wair.kernel.<function>" of the registry's wair_kernel, int (*)(const double **in, double
+ * **out), whose context is the size of its last input, the parameter vector (as an intptr_t). */
 static PyObject *Kernel_get_capsule(Kernel *self, void *closure) {
-    return PyCapsule_New((void *)self->fn, "wair.kernel", NULL);
+    const wair_function_info *info = self->info;
+    size_t size = strlen("wair.kernel.") + strlen(info->name) + 1;
+    char *name = PyMem_Malloc(size);
+    if (!name) return PyErr_NoMemory();
+    snprintf(name, size, "wair.kernel.%s", info->name);
+    PyObject *capsule = PyCapsule_New((void *)self->fn, name, capsule_free);
+    if (!capsule) {
+        PyMem_Free(name);
+        return NULL;
+    }
+    PyCapsule_SetContext(capsule, (void *)(intptr_t)info->in_sizes[info->n_in - 1]);
+    return capsule;
 }
 
 static PyGetSetDef Kernel_getset[] = {
     {"label", (getter)Kernel_get_label, NULL, "The name error messages start with.", NULL},
     {"vectorised", (getter)Kernel_get_vectorised, NULL, "True if its batches run vectorised across states.", NULL},
     {"capsule", (getter)Kernel_get_capsule, NULL,
-     "The generated function for compiled callers: a capsule 'wair.kernel' of int (*)(const double **in, "
-     "double **out), no checks (the caller's).",
+     "The generated function for compiled callers: a capsule 'wair.kernel.<function>' of int (*)(const double "
+     "**in, double **out), its context the parameter vector's size; no checks (the caller's).",
      NULL},
     {"signature", (getter)Kernel_get_signature, NULL,
      "Names and sizes of the inputs, their kinds ('real', 'step': > 0, 'count': a whole number 1..1e6), names and "
@@ -649,7 +638,7 @@ static PyTypeObject KernelType = {
     PyVarObject_HEAD_INIT(NULL, 0)
     .tp_name = "wair.kernels._ext.Kernel",
     .tp_basicsize = sizeof(Kernel),
-    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_VECTORCALL | Py_TPFLAGS_HAVE_GC,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_VECTORCALL,
     .tp_doc = "A generated C function: kernel(*inputs, out=None). With out (an array, or a tuple of one array "
               "per output, of the result's shapes, float64, C-contiguous, writeable, overlapping no input) the "
               "result is written there and out returned; on an error its contents are unspecified.",
@@ -657,8 +646,6 @@ static PyTypeObject KernelType = {
     .tp_call = PyVectorcall_Call,
     .tp_repr = (reprfunc)Kernel_repr,
     .tp_dealloc = (destructor)Kernel_dealloc,
-    .tp_traverse = (traverseproc)Kernel_traverse,
-    .tp_clear = (inquiry)Kernel_clear,
     .tp_getset = Kernel_getset,
 };
 
@@ -666,7 +653,7 @@ static PyTypeObject KernelType = {
 static Kernel *new_kernel(const wair_function_info *info, wair_kernel fn, wair_batch batch, const char *emitter,
                           PyObject *label) {
     const char *who = PyUnicode_AsUTF8(label);
-    Kernel *k = who ? PyObject_GC_New(Kernel, &KernelType) : NULL;
+    Kernel *k = who ? PyObject_New(Kernel, &KernelType) : NULL;
     if (!k) return NULL;
     k->vectorcall = Kernel_vectorcall;
     k->label = Py_NewRef(label);
@@ -679,10 +666,6 @@ static Kernel *new_kernel(const wair_function_info *info, wair_kernel fn, wair_b
         k->out_size[j] = 1;
         for (int d = 0; d < info->out_ndim[j]; d++) k->out_size[j] *= info->out_shape[j][d];
     }
-    k->params = k->method = k->doc = k->name = NULL;
-    k->n_positional = k->takes_out = 0;
-    memset(&k->def, 0, sizeof k->def);
-    PyObject_GC_Track(k);
     return k;
 }
 
@@ -712,56 +695,6 @@ static PyObject *kernel(PyObject *module, PyObject *args) {
     }
     PyErr_Format(PyExc_ValueError, "no generated function named '%s'", name);
     return NULL;
-}
-
-/* A call of a bound method (bound_method): method(*inputs[, out=out]) is kernel(*inputs, params[,
- * out=out]), without the method's Python frame; any other form of call (keywords, a positional out)
- * is the method's own, with its errors. */
-static PyObject *bound_call(PyObject *obj, PyObject *const *args, Py_ssize_t nargs, PyObject *kwnames) {
-    Kernel *self = (Kernel *)obj;
-    if (!self->method || !self->params) { /* cleared by the garbage collector */
-        PyErr_Format(PyExc_ReferenceError, "%s: the model of this method is gone", self->who);
-        return NULL;
-    }
-    Py_ssize_t nkw = kwnames ? PyTuple_GET_SIZE(kwnames) : 0;
-    if (nargs != self->n_positional || nkw > 1 || (nkw && !(self->takes_out && PyTuple_GET_ITEM(kwnames, 0) == out_keyword)))
-        return PyObject_Vectorcall(self->method, args, (size_t)nargs, kwnames);
-    PyObject *inputs[WAIR_MAX_IN];
-    for (Py_ssize_t i = 0; i < nargs; i++) inputs[i] = args[i];
-    inputs[nargs] = self->params;
-    PyObject *out = nkw ? args[nargs] : NULL;
-    return call(self, inputs, nargs + 1, out == Py_None ? NULL : out);
-}
-
-/* bound_method(kernel, params, method, n_positional, takes_out, name, doc, module): a builtin
- * function `name` (docstring and text signature `doc`, of `module`) that calls `kernel` with the
- * arguments and params last, as `method` (bound to its model) does; see bound_call. */
-static PyObject *bound_method(PyObject *module, PyObject *args) {
-    Kernel *kernel;
-    PyObject *params, *method, *name, *doc, *owner;
-    int n_positional, takes_out;
-    if (!PyArg_ParseTuple(args, "O!OOipUUU", &KernelType, &kernel, &params, &method, &n_positional, &takes_out, &name,
-                          &doc, &owner))
-        return NULL;
-    if (n_positional < 0 || n_positional + 1 != kernel->info->n_in || !PyCallable_Check(method)) {
-        PyErr_Format(PyExc_ValueError, "bound_method: %s takes %d inputs and params, not %d and params",
-                     kernel->info->name, kernel->info->n_in - 1, n_positional);
-        return NULL;
-    }
-    const char *name_c = PyUnicode_AsUTF8(name), *doc_c = PyUnicode_AsUTF8(doc);
-    Kernel *k = name_c && doc_c ? new_kernel(kernel->info, kernel->fn, kernel->batch, kernel->emitter, kernel->label)
-                                : NULL;
-    if (!k) return NULL;
-    k->params = Py_NewRef(params);
-    k->method = Py_NewRef(method);
-    k->name = Py_NewRef(name);
-    k->doc = Py_NewRef(doc);
-    k->n_positional = n_positional;
-    k->takes_out = takes_out;
-    k->def = (PyMethodDef){name_c, (PyCFunction)(void (*)(void))bound_call, METH_FASTCALL | METH_KEYWORDS, doc_c};
-    PyObject *function = PyCFunction_NewEx(&k->def, (PyObject *)k, owner);
-    Py_DECREF(k);
-    return function;
 }
 
 static PyObject *states(PyObject *module, PyObject *args) {
@@ -842,11 +775,6 @@ static PyMethodDef methods[] = {
      "error messages start with `label`. Its batches run vectorised across states where the function has such a "
      "batch (models.functions.VECTORISED) unless `vectorised` is False, else as a loop of one-state calls."},
     {"names", names, METH_NOARGS, "Names of every generated function."},
-    {"bound_method", bound_method, METH_VARARGS,
-     "bound_method(kernel, params, method, n_positional, takes_out, name, doc, module) -> a builtin function "
-     "`name` of `module` (text signature and docstring `doc`) that calls kernel(*inputs, params, out=out) for "
-     "method(*inputs, out=out) with n_positional inputs (out= only if takes_out): the method without its Python "
-     "frame. A call of another form runs `method` itself."},
     {"zoh_series", zoh_series, METH_VARARGS,
      "zoh_series(a, dt) -> (e^(a dt), int_0^dt e^(a s) ds) of a square float64 array (inf where it overflows)."},
     {"states", states, METH_VARARGS,
