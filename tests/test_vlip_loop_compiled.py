@@ -154,14 +154,27 @@ def _loop_arguments(**changes) -> list:
 
 
 def test_the_loop_binding_refuses_what_it_cannot_run() -> None:
+    """Each argument is checked against what the loop will read: no misuse reads or writes out of
+    bounds, and a refused call leaves the object as new."""
     assert isinstance(_loop.VlipLoop(*_loop_arguments()), _loop.VlipLoop)
-    with pytest.raises(ValueError, match="ref: expected 32 numbers"):
-        _loop.VlipLoop(*_loop_arguments(ref=np.zeros((15, 2))))
-    with pytest.raises(ValueError, match="expected steps >= 1"):
-        _loop.VlipLoop(*_loop_arguments(steps=0))
-    with pytest.raises(ValueError, match="accel: expected a capsule 'wair.kernel'"):
-        _loop.VlipLoop(*_loop_arguments(accel=_mpc.API))
-    loop = _loop.VlipLoop(*_loop_arguments())
+    refused = [
+        ({"ref": np.zeros((15, 2))}, r"ref: expected \(16 or more, 2\) reference states, got \(15, 2\)"),
+        ({"ref": np.zeros((2, 40))}, r"ref: expected \(16 or more, 2\)"),
+        ({"steps": 0}, "expected steps from 1 to"),
+        ({"steps": 2**62}, "expected steps from 1 to"),
+        ({"horizon": 40}, "horizon: the MPC's is 5, got 40"),
+        ({"accel": _mpc.API}, "accel: expected the capsule 'wair.kernel.vlip_com_accel'"),
+        ({"thrust": Vlip().kernel("vlip_com_accel_rk4").capsule}, "thrust: expected the capsule"),
+        ({"p": np.zeros(1)}, "p: vlip_com_accel takes"),
+        ({"step": object()}, "handle"),
+    ]
+    for change, match in refused:
+        with pytest.raises((ValueError, AttributeError), match=match):
+            _loop.VlipLoop(*_loop_arguments(**change))
+    loop = _loop.VlipLoop.__new__(_loop.VlipLoop)
+    with pytest.raises(ValueError):
+        loop.__init__(*_loop_arguments(ref=np.zeros((3, 2))))
+    loop.__init__(*_loop_arguments())  # a refused init leaves the object as new
     with pytest.raises(ValueError, match="no step awaits a rescue"):
         loop.resume("solved", np.zeros(10), 1)
     assert loop.run(10**9) == _loop.END and loop.state()[:2] == (10, 0)
@@ -177,3 +190,54 @@ def test_the_loop_binding_refuses_what_it_cannot_run() -> None:
         with pytest.raises(RuntimeError, match="not initialised"):
             call()
     assert _loop.STATUS_NAMES[0] == "solved" and _loop.FALLBACK_NAMES[2] == "plan"
+
+
+def test_the_loop_keeps_its_mpc_alive_whoever_hands_it_over() -> None:
+    """The MPC's handle holds the compiled step: a loop given it through another object runs after
+    the step's own owners are gone."""
+    import gc
+
+    class Courier:
+        def __init__(self, core) -> None:
+            self.capsule = core.handle()
+
+        def handle(self):
+            return self.capsule
+
+    args = _loop_arguments()
+    args[0] = Courier(args[0])
+    loop = _loop.VlipLoop(*args)
+    del args
+    gc.collect()
+    assert loop.run(10) == _loop.END
+
+
+def test_the_loop_module_imports_first() -> None:
+    """``wair.sim._loop`` imports ``wair.control._mpc`` itself (its API capsule)."""
+    import subprocess
+    import sys
+
+    code = "import wair.sim._loop as m; print(m.END)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == str(_loop.END)
+
+
+def test_an_mpc_of_another_horizon_or_more_reference_rows_runs_as_the_reference_does() -> None:
+    from wair.control.mpc import Mpc
+
+    class OtherHorizon(Scenario):
+        def mpc(self, vlip):
+            return Mpc(vlip, 40, self.dt, self.mu)
+
+    for loop in ("compiled", "python"):
+        with pytest.raises(ValueError, match="x_ref"):
+            simulate(OtherHorizon(duration=0.5), loop=loop)
+
+    class MoreRows(Scenario):
+        def reference_states(self):
+            return np.column_stack(self.reference(self.dt * np.arange(self.steps + self.horizon + 5)))
+
+    assert (
+        _same_log(simulate(MoreRows(duration=0.5)).log, simulate(MoreRows(duration=0.5), loop="python").log)
+        == []
+    )

@@ -175,10 +175,12 @@ def _closed_loop(
 
 def _compiles(scenario: Scenario, ctrl: Mpc) -> bool:
     """Whether the compiled loop runs what the reference would: the compiled MPC step of an
-    ``Mpc`` itself, and the ``Scenario``'s own divergence rule (a subclass's is Python's to run)."""
+    ``Mpc`` itself over the scenario's horizon (else the reference refuses the references' window),
+    and the ``Scenario``'s own divergence rule (a subclass's is Python's to run)."""
     return (
         type(ctrl) is Mpc
         and ctrl.config.engine == "compiled"
+        and ctrl.horizon == scenario.horizon
         and type(scenario).diverged is Scenario.diverged
     )
 

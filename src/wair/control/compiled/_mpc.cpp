@@ -214,10 +214,16 @@ PyObject *VlipStep_request(VlipStep *self, PyObject *) {
     return Py_BuildValue("ldd", self->last.model_key, self->last.model_xi, self->last.model_lambda_y);
 }
 
-// The step's wair_mpc as a capsule "wair.mpc", for compiled callers through wair_mpc_api (wair_mpc.h).
-PyObject *VlipStep_handle(VlipStep *self, PyObject *) { return PyCapsule_New(self->mpc, "wair.mpc", nullptr); }
+// The step's wair_mpc as a capsule "wair.mpc" holding the VlipStep (its context) while it lives,
+// for compiled callers through wair_mpc_api (wair_mpc.h).
+PyObject *VlipStep_handle(VlipStep *self, PyObject *) {
+    PyObject *capsule = PyCapsule_New(self->mpc, "wair.mpc", [](PyObject *c) { Py_XDECREF(PyCapsule_GetContext(c)); });
+    if (capsule) PyCapsule_SetContext(capsule, Py_NewRef(reinterpret_cast<PyObject *>(self)));
+    return capsule;
+}
 
-const wair_mpc_api api = {wair_mpc_step, wair_mpc_resume, wair_mpc_linear_term, wair_status_name, wair_fallback_name};
+const wair_mpc_api api = {wair_mpc_step,    wair_mpc_resume,  wair_mpc_linear_term,
+                          wair_mpc_horizon, wair_status_name, wair_fallback_name};
 
 // The key of the model in use after the last step (-1: none).
 PyObject *VlipStep_model_key(VlipStep *self, PyObject *) { return PyLong_FromLong(self->last.model_key); }

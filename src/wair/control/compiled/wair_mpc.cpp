@@ -735,6 +735,8 @@ int wair_mpc_resume(wair_mpc *mpc, int status, const double *u, int iterations, 
 
 const double *wair_mpc_linear_term(const wair_mpc *mpc) { return mpc && mpc->has_g ? mpc->g.data() : nullptr; }
 
+int wair_mpc_horizon(const wair_mpc *mpc) { return mpc ? mpc->n : 0; }
+
 const char *wair_status_name(int status) {
     static const char *const names[WAIR_STATUS_COUNT] = {
         "solved", "max_iter", "primal_infeasible", "dual_infeasible", "closest_primal_feasible", "not_run",

@@ -169,6 +169,9 @@ int wair_mpc_resume(wair_mpc *mpc, int status, const double *u, int iterations, 
 /* The linear term g (2 N doubles) of the last QP, NULL before the first; valid until the next step. */
 const double *wair_mpc_linear_term(const wair_mpc *mpc);
 
+/* The horizon N the controller was created with (0 for NULL). */
+int wair_mpc_horizon(const wair_mpc *mpc);
+
 /* A dense QP of n variables, n_eq equalities, n_in inequality rows and (box nonzero) n box bounds,
  *     min 1/2 x' H x + g' x   s.t.  A x = b,  l <= C x <= u,  l_box <= x <= u_box,
  * solved by ProxSuite with `policy` (warm -> cold, the certificate: wair.control.qp.ProxQp and
@@ -229,14 +232,15 @@ const char *wair_fallback_name(int fallback);
 
 /* The step's functions for compiled code of another Python extension module, which cannot link
  * this one's: wair.control._mpc holds one of these in the capsule "wair.control._mpc.API"
- * (PyCapsule_Import), and VlipStep.handle() gives a step's wair_mpc as a capsule "wair.mpc" (valid
- * while the VlipStep lives). The closed loop of wair.sim._loop steps the MPC through it. */
+ * (PyCapsule_Import), and VlipStep.handle() gives a step's wair_mpc as a capsule "wair.mpc" that keeps
+ * its VlipStep alive. The closed loop of wair.sim._loop steps the MPC through it. */
 typedef struct wair_mpc_api {
     int (*step)(wair_mpc *mpc, const double *x0, const double *x_ref, double x_cop, double *plan,
                 wair_mpc_result *out);
     int (*resume)(wair_mpc *mpc, int status, const double *u, int iterations, double *plan,
                   wair_mpc_result *out);
     const double *(*linear_term)(const wair_mpc *mpc);
+    int (*horizon)(const wair_mpc *mpc);
     const char *(*status_name)(int status);
     const char *(*fallback_name)(int fallback);
 } wair_mpc_api;

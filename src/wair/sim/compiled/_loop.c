@@ -22,29 +22,27 @@ static const wair_mpc_api *api;
 
 typedef struct {
     PyObject_HEAD
-    wair_vlip_loop loop;
-    PyObject *step, *p, *ref;                 /* kept alive: the loop points into them */
-    PyObject *num, *solve_us, *iterations, *relinearised, *status, *fallback;
-    double *plan;
+    wair_vlip_loop loop; /* loop.api is NULL until initialised */
+    /* The MPC's handle (holding its VlipStep), the parameters, the references and the log's arrays
+     * (HANDLE .. FALLBACK below): kept alive, the loop points into them. */
+    PyObject *held[9];
 } VlipLoop;
 
-/* A C-contiguous float64 copy of `obj` with `size` entries, or NULL (ValueError naming `what`). */
-static PyObject *doubles(PyObject *obj, npy_intp size, const char *what) {
-    PyObject *a = PyArray_FROMANY(obj, NPY_DOUBLE, 0, 0, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | NPY_ARRAY_ENSURECOPY);
-    if (a && PyArray_SIZE((PyArrayObject *)a) != size) {
-        PyErr_Format(PyExc_ValueError, "VlipLoop: %s: expected %zd numbers", what, (Py_ssize_t)size);
-        Py_CLEAR(a);
-    }
-    return a;
-}
-
-/* The generated function in a capsule "wair.kernel" (wair.kernels' Kernel.capsule), or NULL (ValueError). */
-static wair_kernel kernel_of(PyObject *capsule, const char *what) {
-    if (!PyCapsule_IsValid(capsule, "wair.kernel")) {
-        PyErr_Format(PyExc_ValueError, "VlipLoop: %s: expected a capsule 'wair.kernel' (a Kernel's capsule)", what);
+/* The generated function `name` in its capsule "wair.kernel.<name>" (wair.kernels' Kernel.capsule)
+ * taking `params` parameters, or NULL with a ValueError naming the argument `what`. */
+static wair_kernel kernel_of(PyObject *capsule, const char *name, npy_intp params, const char *what) {
+    char full[64];
+    snprintf(full, sizeof full, "wair.kernel.%s", name);
+    if (!PyCapsule_IsValid(capsule, full)) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop: %s: expected the capsule '%s' (a Kernel's capsule)", what, full);
         return NULL;
     }
-    return (wair_kernel)PyCapsule_GetPointer(capsule, "wair.kernel");
+    if ((npy_intp)(intptr_t)PyCapsule_GetContext(capsule) != params) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop: p: %s takes %zd parameters, got %zd", name,
+                     (Py_ssize_t)(intptr_t)PyCapsule_GetContext(capsule), (Py_ssize_t)params);
+        return NULL;
+    }
+    return (wair_kernel)PyCapsule_GetPointer(capsule, full);
 }
 
 static PyObject *new_array(npy_intp rows, npy_intp cols, int type) {
@@ -54,69 +52,86 @@ static PyObject *new_array(npy_intp rows, npy_intp cols, int type) {
 
 static void *data_of(PyObject *array) { return PyArray_DATA((PyArrayObject *)array); }
 
+/* The first `rows` rows of the reference states `obj` ((rows or more, 2) real numbers) as a
+ * C-contiguous float64 copy, or NULL with a ValueError. */
+static PyObject *reference_of(PyObject *obj, npy_intp rows) {
+    PyArrayObject *a = (PyArrayObject *)PyArray_FROMANY(obj, NPY_DOUBLE, 2, 2, NPY_ARRAY_ALIGNED);
+    if (!a) return NULL;
+    if (PyArray_DIM(a, 0) < rows || PyArray_DIM(a, 1) != 2) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop: ref: expected (%zd or more, 2) reference states, got (%zd, %zd)",
+                     (Py_ssize_t)rows, (Py_ssize_t)PyArray_DIM(a, 0), (Py_ssize_t)PyArray_DIM(a, 1));
+        Py_DECREF(a);
+        return NULL;
+    }
+    PyObject *copy = new_array(rows, 2, NPY_DOUBLE);
+    if (copy) {
+        double *out = data_of(copy);
+        for (npy_intp i = 0; i < rows; i++)
+            for (int j = 0; j < 2; j++) out[2 * i + j] = *(double *)PyArray_GETPTR2(a, i, j);
+    }
+    Py_DECREF(a);
+    return copy;
+}
+
+/* The loop's objects, in the order of VlipLoop's fields from `handle`. */
+enum { HANDLE, PARAMS, REF, NUM, SOLVE_US, ITERATIONS, RELINEARISED, STATUS, FALLBACK, OBJECTS };
+
 static int VlipLoop_init(VlipLoop *self, PyObject *args, PyObject *kwargs) {
-    PyObject *step, *accel, *thrust, *rk4, *p, *ref;
-    wair_vlip_loop *l = &self->loop;
+    PyObject *step, *accel, *thrust, *rk4, *p, *ref, *held[OBJECTS] = {NULL};
+    wair_vlip_loop l = {0};
     double x0, xdot0;
-    if (self->step) {
+    if (self->loop.api) {
         PyErr_SetString(PyExc_TypeError, "VlipLoop: already initialised (one run per object)");
         return -1;
     }
-    if (!PyArg_ParseTuple(args, "OOOOOOliddddddddd", &step, &accel, &thrust, &rk4, &p, &ref, &l->steps,
-                          &l->horizon, &l->dt, &l->h, &l->substeps, &l->slope, &l->stride, &l->divergence_bound,
-                          &l->speed_error_max, &x0, &xdot0))
+    if (!PyArg_ParseTuple(args, "OOOOOOliddddddddd", &step, &accel, &thrust, &rk4, &p, &ref, &l.steps, &l.horizon,
+                          &l.dt, &l.h, &l.substeps, &l.slope, &l.stride, &l.divergence_bound, &l.speed_error_max, &x0,
+                          &xdot0))
         return -1;
-    if (l->steps < 1 || l->horizon < 1) {
-        PyErr_SetString(PyExc_ValueError, "VlipLoop: expected steps >= 1 and horizon >= 1");
+    if (l.steps < 1 || l.steps > WAIR_LOOP_STEPS_MAX || l.horizon < 1) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop: expected steps from 1 to %ld and horizon >= 1",
+                     (long)WAIR_LOOP_STEPS_MAX);
         return -1;
     }
-    PyObject *handle = PyObject_CallMethod(step, "handle", NULL);
-    l->mpc = handle ? PyCapsule_GetPointer(handle, "wair.mpc") : NULL;
-    Py_XDECREF(handle);
-    l->accel = l->mpc ? kernel_of(accel, "accel") : NULL;
-    l->thrust = l->accel ? kernel_of(thrust, "thrust") : NULL;
-    l->rk4 = l->thrust ? kernel_of(rk4, "rk4") : NULL;
-    if (!l->mpc || !l->rk4) return -1;
-    self->step = Py_NewRef(step);
-    self->p = PyArray_FROMANY(p, NPY_DOUBLE, 1, 1, NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | NPY_ARRAY_ENSURECOPY);
-    self->ref = self->p ? doubles(ref, 2 * (l->steps + l->horizon + 1), "ref") : NULL;
-    self->num = new_array(l->steps, WAIR_VLIP_LOG_COLUMNS, NPY_DOUBLE);
-    self->solve_us = new_array(l->steps, 0, NPY_DOUBLE);
-    self->iterations = new_array(l->steps, 0, NPY_LONG);
-    self->relinearised = new_array(l->steps, 0, NPY_LONG);
-    self->status = new_array(l->steps, 0, NPY_INT);
-    self->fallback = new_array(l->steps, 0, NPY_INT);
-    self->plan = PyMem_Malloc(sizeof(double) * 2 * l->horizon);
-    if (!self->ref || !self->num || !self->solve_us || !self->iterations || !self->relinearised ||
-        !self->status || !self->fallback || !self->plan) {
+    held[HANDLE] = PyObject_CallMethod(step, "handle", NULL);
+    l.mpc = held[HANDLE] ? PyCapsule_GetPointer(held[HANDLE], "wair.mpc") : NULL;
+    if (l.mpc && api->horizon(l.mpc) != l.horizon)
+        PyErr_Format(PyExc_ValueError, "VlipLoop: horizon: the MPC's is %d, got %d", api->horizon(l.mpc), l.horizon);
+    held[PARAMS] = PyErr_Occurred() ? NULL : PyArray_FROMANY(p, NPY_DOUBLE, 1, 1, NPY_ARRAY_IN_ARRAY | NPY_ARRAY_ENSURECOPY);
+    npy_intp n_p = held[PARAMS] ? PyArray_SIZE((PyArrayObject *)held[PARAMS]) : 0;
+    l.accel = held[PARAMS] ? kernel_of(accel, "vlip_com_accel", n_p, "accel") : NULL;
+    l.thrust = l.accel ? kernel_of(thrust, "vlip_thrust", n_p, "thrust") : NULL;
+    l.rk4 = l.thrust ? kernel_of(rk4, "vlip_com_accel_rk4", n_p, "rk4") : NULL;
+    held[REF] = l.rk4 ? reference_of(ref, l.steps + l.horizon + 1) : NULL;
+    int types[OBJECTS] = {[NUM] = NPY_DOUBLE, [SOLVE_US] = NPY_DOUBLE, [ITERATIONS] = NPY_INT64,
+                          [RELINEARISED] = NPY_INT64, [STATUS] = NPY_INT, [FALLBACK] = NPY_INT};
+    for (int i = NUM; i < OBJECTS && held[i - 1]; i++)
+        held[i] = new_array(l.steps, i == NUM ? WAIR_VLIP_LOG_COLUMNS : 0, types[i]);
+    double *plan = held[FALLBACK] ? PyMem_Malloc(sizeof(double) * 2 * l.horizon) : NULL;
+    if (!plan) {
         if (!PyErr_Occurred()) PyErr_NoMemory();
+        for (int i = 0; i < OBJECTS; i++) Py_XDECREF(held[i]);
         return -1;
     }
-    l->api = api;
-    l->p = data_of(self->p);
-    l->ref = data_of(self->ref);
-    l->num = data_of(self->num);
-    l->solve_us = data_of(self->solve_us);
-    l->iterations = data_of(self->iterations);
-    l->relinearised = data_of(self->relinearised);
-    l->status = data_of(self->status);
-    l->fallback = data_of(self->fallback);
-    l->plan = self->plan;
-    wair_vlip_loop_start(l, x0, xdot0);
+    l.api = api;
+    l.p = data_of(held[PARAMS]);
+    l.ref = data_of(held[REF]);
+    l.num = data_of(held[NUM]);
+    l.solve_us = data_of(held[SOLVE_US]);
+    l.iterations = data_of(held[ITERATIONS]);
+    l.relinearised = data_of(held[RELINEARISED]);
+    l.status = data_of(held[STATUS]);
+    l.fallback = data_of(held[FALLBACK]);
+    l.plan = plan;
+    for (int i = 0; i < OBJECTS; i++) self->held[i] = held[i];
+    self->loop = l;
+    wair_vlip_loop_start(&self->loop, x0, xdot0);
     return 0;
 }
 
 static void VlipLoop_dealloc(VlipLoop *self) {
-    Py_XDECREF(self->step);
-    Py_XDECREF(self->p);
-    Py_XDECREF(self->ref);
-    Py_XDECREF(self->num);
-    Py_XDECREF(self->solve_us);
-    Py_XDECREF(self->iterations);
-    Py_XDECREF(self->relinearised);
-    Py_XDECREF(self->status);
-    Py_XDECREF(self->fallback);
-    PyMem_Free(self->plan);
+    for (int i = 0; i < OBJECTS; i++) Py_XDECREF(self->held[i]);
+    PyMem_Free(self->loop.plan);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -143,7 +158,11 @@ static PyObject *VlipLoop_resume(VlipLoop *self, PyObject *args) {
     if (!ready(self) || !PyArg_ParseTuple(args, "sOi", &name, &u_obj, &iterations)) return NULL;
     for (int s = 0; s < WAIR_STATUS_COUNT; s++)
         if (strcmp(name, api->status_name(s)) == 0) code = s;
-    PyObject *u = doubles(u_obj, 2 * self->loop.horizon, "u");
+    PyObject *u = PyArray_FROMANY(u_obj, NPY_DOUBLE, 1, 1, NPY_ARRAY_IN_ARRAY);
+    if (u && PyArray_SIZE((PyArrayObject *)u) != 2 * self->loop.horizon) {
+        PyErr_Format(PyExc_ValueError, "VlipLoop.resume: u: expected %d numbers", 2 * self->loop.horizon);
+        Py_CLEAR(u);
+    }
     if (!u) return NULL;
     int outcome = code < 0 ? -1 : wair_vlip_loop_resume(&self->loop, code, data_of(u), iterations);
     Py_DECREF(u);
@@ -172,8 +191,8 @@ static PyObject *VlipLoop_linear_term(VlipLoop *self, PyObject *unused) {
 
 static PyObject *VlipLoop_log(VlipLoop *self, PyObject *unused) {
     if (!ready(self)) return NULL;
-    return PyTuple_Pack(6, self->num, self->solve_us, self->iterations, self->relinearised, self->status,
-                        self->fallback);
+    PyObject **h = self->held;
+    return PyTuple_Pack(6, h[NUM], h[SOLVE_US], h[ITERATIONS], h[RELINEARISED], h[STATUS], h[FALLBACK]);
 }
 
 static PyObject *VlipLoop_state(VlipLoop *self, PyObject *unused) {
@@ -225,7 +244,9 @@ static PyObject *names(const char *(*name_of)(int), int count) {
 
 PyMODINIT_FUNC PyInit__loop(void) {
     import_array();
-    api = PyCapsule_Import("wair.control._mpc.API", 0);
+    PyObject *mpc_module = PyImport_ImportModule("wair.control._mpc"); /* PyCapsule_Import finds it loaded */
+    Py_XDECREF(mpc_module);
+    api = mpc_module ? PyCapsule_Import("wair.control._mpc.API", 0) : NULL;
     if (!api || PyType_Ready(&VlipLoopType) < 0) return NULL;
     PyObject *m = PyModule_Create(&module_def);
     if (!m) return NULL;

@@ -18,7 +18,12 @@
 #ifndef WAIR_VLIP_LOOP_H
 #define WAIR_VLIP_LOOP_H
 
+#include <stdint.h>
+
 #include "wair_mpc.h"
+
+/* The most MPC steps of a run (a run's log: about 100 bytes a step). */
+#define WAIR_LOOP_STEPS_MAX 100000000L
 
 /* A generated function, as the registry calls it (generated/wair_registry.h): 0, or k >= 1 if an
  * RK4 stage state of step k is not finite. */
@@ -64,7 +69,7 @@ typedef struct wair_vlip_loop {
     /* The log, `steps` rows each, owned by the caller. */
     double *num;         /* steps x WAIR_VLIP_LOG_COLUMNS */
     double *solve_us;    /* us, the MPC step's time in C (the time Python takes to answer a request left out) */
-    long *iterations, *relinearised;
+    int64_t *iterations, *relinearised;
     int *status, *fallback; /* enum wair_status, enum wair_fallback */
     double *plan;        /* scratch: 2 horizon doubles */
     /* The state: step k is next; [x, xdot] the plant's; x_cop the COP. */
