@@ -76,13 +76,16 @@ def test_daqp_runs_the_same_loop_in_c() -> None:
 
 
 def test_the_scenario_names_its_qp_solver_and_the_hrom_mpc_takes_it(tmp_path) -> None:
-    from wair.sim.plants import _settings
+    from wair.sim import sweep
+    from wair.sim.plants import controller_settings
 
     with pytest.raises(ValueError, match=r"qp_solver: expected one of \('proxsuite', 'daqp'\), got 'osqp'"):
         Scenario(qp_solver="osqp")
-    with pytest.raises(ValueError, match="qp_solver: 'daqp' is the dense form's"):
+    with pytest.raises(ValueError, match="qp_solver, qp_form: 'daqp' is the dense form's"):
         Scenario(qp_solver="daqp", qp_form="sparse")
-    assert _settings(Scenario(qp_solver="daqp"), "hrom-mpc").mpc.qp_solver == "daqp"
+    assert controller_settings(Scenario(qp_solver="daqp"), "hrom-mpc").mpc.qp_solver == "daqp"
+    _, settings = sweep.grid(Scenario(qp_solver="daqp"), "hrom", [30.0], [0.5], controllers=("hrom-mpc",))
+    assert settings[0].mpc.qp_solver == "daqp"
     Scenario(qp_solver="daqp").to_toml(tmp_path / "climb.toml")
     assert Scenario.from_toml(tmp_path / "climb.toml").qp_solver == "daqp"
 

@@ -183,13 +183,15 @@ def checked(make, *args, **kwargs):
 
 
 def option_names(message: str) -> str:
-    """Name the command-line option in a Scenario message ("slope_deg: ..." -> "--slope: ..."); a
-    field no option sets keeps its own name (a scenario file's key)."""
-    name = message.split(":", 1)[0]
+    """Name the command-line options in a Scenario message ("slope_deg: ..." -> "--slope: ...",
+    "qp_solver, qp_form: ..." -> "--qp-solver, --qp-form: ..."); a message naming a field no option
+    sets keeps its own names (a scenario file's keys)."""
+    names = message.split(":", 1)[0]
     named = (*RUN_FIELDS, *((name, name) for name in ("format", "dpi", "deflection", "slopes", "jobs")))
     options = {field: "--" + dest.replace("_", "-") for dest, field in named}
-    if name in options:
-        return options[name] + message[len(name) :]
+    fields = names.split(", ")
+    if all(field in options for field in fields):
+        return ", ".join(options[field] for field in fields) + message[len(names) :]
     return message
 
 

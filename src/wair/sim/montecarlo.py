@@ -16,10 +16,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection
 
-from ..control.hrom import HromSettings
 from .hrom_loop import HromLoop, drive
 from .hrom_mpc import MpcLoop
-from .plants import PLANTS
+from .plants import PLANTS, controller_settings
 from .summary import hrom_summary
 from .uncertainty import FACTORS, Study
 
@@ -55,7 +54,7 @@ def closed_loop_summary(study: Study, seed: int, index: int) -> tuple[dict, dict
     scenario = world.scenario
     if study.plant == "vlip":
         return values, PLANTS["vlip"].run(scenario).summary
-    settings = HromSettings(controller=study.controller)
+    settings = controller_settings(scenario, study.controller)
     if study.plant == "mujoco":
         from .mujoco_loop import mujoco_loop, mujoco_summary
 

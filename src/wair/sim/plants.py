@@ -32,20 +32,20 @@ def _vlip(scenario: Scenario, progress: Callable[[int, int], None] | None = None
     return simulate(scenario, progress=progress)
 
 
-def _settings(scenario: Scenario, controller: str) -> HromSettings:
+def controller_settings(scenario: Scenario, controller: str) -> HromSettings:
     """The HROM controller's settings of a run by name: its HROM MPC solves with the scenario's QP
     solver, as its VLIP MPC does (``Scenario.mpc``)."""
     return HromSettings(controller=controller, mpc={"qp_solver": scenario.qp_solver})
 
 
 def _hrom(scenario: Scenario, progress: Callable[[int, int], None] | None = None, controller: str = "vlip"):
-    return run_hrom(scenario, _settings(scenario, controller), progress=progress)
+    return run_hrom(scenario, controller_settings(scenario, controller), progress=progress)
 
 
 def _mujoco(scenario: Scenario, progress: Callable[[int, int], None] | None = None, controller: str = "vlip"):
     from .mujoco_loop import run_mujoco  # MuJoCo is loaded only when a run asks for it
 
-    return run_mujoco(scenario, _settings(scenario, controller), progress=progress)
+    return run_mujoco(scenario, controller_settings(scenario, controller), progress=progress)
 
 
 #: name -> Plant(run, controllers) of every plant.

@@ -140,7 +140,7 @@ class Scenario:
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name}: expected one of {allowed}, got {getattr(self, name)!r}")
         if self.qp_solver == "daqp" and self.qp_form != "dense":
-            raise ValueError("qp_solver: 'daqp' is the dense form's; qp_form='sparse' needs 'proxsuite'")
+            raise ValueError("qp_solver, qp_form: 'daqp' is the dense form's; 'sparse' needs 'proxsuite'")
         for f in fields(Scenario):  # plain Python numbers from here on (JSON-ready, one type each)
             value = getattr(self, f.name)  # (a subclass's own fields are its business)
             if isinstance(value, Number) and not isinstance(value, bool):

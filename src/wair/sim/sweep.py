@@ -24,7 +24,7 @@ from collections.abc import Callable, Sequence
 
 from ..control.hrom import HromSettings
 from .engine import Engine
-from .plants import PLANTS
+from .plants import PLANTS, controller_settings
 from .scenario import Scenario
 
 
@@ -101,7 +101,9 @@ def grid(
     for _, d, mu, s in runs:
         params = base.params if d is None else base.params | {"thruster_deflection": math.radians(d)}
         scenarios.append(base.replace(slope_deg=s, mu=mu, params=params))
-    return scenarios, [HromSettings(controller=c) for c, *_ in runs] if plant != "vlip" else None
+    if plant == "vlip":
+        return scenarios, None
+    return scenarios, [controller_settings(s, c) for s, (c, *_) in zip(scenarios, runs, strict=True)]
 
 
 def run_one(plant: str, scenario: Scenario, settings: HromSettings | None = None) -> dict:
