@@ -358,15 +358,21 @@ def batch_table(q: np.ndarray, v: np.ndarray, p: np.ndarray) -> list[str]:
 
 
 def one_state_out_table(q_one: np.ndarray, v_one: np.ndarray, overhead: float) -> list[str]:
-    """The one-state API calls of ``wair.Hrom`` (SymPy) with fresh results and with ``out=``."""
+    """The one-state API calls of ``wair.Hrom`` (SymPy) with fresh results and with ``out=``; and M+h
+    by its kernel (``Hrom.kernel``: the same checks and bits, without the method's Python frame)."""
     h = wair.Hrom()
     m, b = np.empty((6, 6)), np.empty(6)
+    kernel, p = h.kernel("mass_matrix_and_bias"), h.parameter_vector
     calls = {
         "mass_matrix": (lambda q, v: h.mass_matrix(q), lambda q, v: h.mass_matrix(q, out=m)),
         "bias": (lambda q, v: h.bias(q, v), lambda q, v: h.bias(q, v, out=b)),
         "M+h": (
             lambda q, v: h.mass_matrix_and_bias(q, v),
             lambda q, v: h.mass_matrix_and_bias(q, v, out=(m, b)),
+        ),
+        "M+h, its kernel itself (`Hrom.kernel`)": (
+            lambda q, v: kernel(q, v, p),
+            lambda q, v: kernel(q, v, p, out=(m, b)),
         ),
     }
     inputs = list(zip(q_one, v_one, strict=True))
