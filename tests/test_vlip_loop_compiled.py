@@ -113,6 +113,28 @@ def test_a_subclass_divergence_rule_runs_in_the_python_loop() -> None:
     assert _same_log(run.log, simulate(Strict(), loop="python").log) == []
 
 
+def test_a_patched_rule_or_a_wrapped_solve_runs_in_the_python_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """What the C loop has of its own (the divergence rule, the MPC's step) patched or wrapped is
+    run by the Python loop, as the caller asked."""
+    monkeypatch.setattr(
+        Scenario, "diverged", lambda self, x, xdot, x_ref, xdot_ref: "patched" if x > 0.01 else ""
+    )
+    assert len(simulate(duration=0.5).log["t"]) == len(simulate(duration=0.5, loop="python").log["t"]) < 50
+    monkeypatch.undo()
+    calls = []
+    original = Scenario.mpc
+
+    def wrapped(self, vlip):
+        mpc = original(self, vlip)
+        solve = mpc.solve
+        mpc.solve = lambda *a: calls.append(1) or solve(*a)
+        return mpc
+
+    monkeypatch.setattr(Scenario, "mpc", wrapped)
+    simulate(duration=0.5)
+    assert len(calls) == 50
+
+
 def test_an_unknown_loop_is_refused() -> None:
     with pytest.raises(ValueError, match=r"loop: expected one of \('compiled', 'python'\), got 'fast'"):
         simulate(loop="fast")
@@ -161,8 +183,8 @@ def test_the_loop_binding_refuses_what_it_cannot_run() -> None:
     bounds, and a refused call leaves the object as new."""
     assert isinstance(_loop.VlipLoop(*_loop_arguments()), _loop.VlipLoop)
     refused = [
-        ({"ref": np.zeros((15, 2))}, r"ref: expected \(16 or more, 2\) reference states, got \(15, 2\)"),
-        ({"ref": np.zeros((2, 40))}, r"ref: expected \(16 or more, 2\)"),
+        ({"ref": np.zeros((14, 2))}, r"ref: expected \(15 or more, 2\) reference states, got \(14, 2\)"),
+        ({"ref": np.zeros((2, 40))}, r"ref: expected \(15 or more, 2\)"),
         ({"steps": 0}, "expected steps from 1 to"),
         ({"steps": 2**62}, "expected steps from 1 to"),
         ({"horizon": 40}, "horizon: the MPC's is 5, got 40"),
@@ -184,12 +206,8 @@ def test_the_loop_binding_refuses_what_it_cannot_run() -> None:
     with pytest.raises(TypeError, match="already initialised"):
         loop.__init__(*_loop_arguments())
     bare = _loop.VlipLoop.__new__(_loop.VlipLoop)
-    for call in (
-        lambda: bare.run(1),
-        bare.log,
-        bare.linear_term,
-        lambda: bare.resume("solved", np.zeros(10), 1),
-    ):
+    calls = (bare.log, bare.linear_term, bare.request, bare.model_key, bare.state)
+    for call in (lambda: bare.run(1), lambda: bare.resume("solved", np.zeros(10), 1), *calls):
         with pytest.raises(RuntimeError, match="not initialised"):
             call()
     assert _loop.STATUS_NAMES[0] == "solved" and _loop.FALLBACK_NAMES[2] == "plan"
@@ -244,3 +262,10 @@ def test_an_mpc_of_another_horizon_or_more_reference_rows_runs_as_the_reference_
         _same_log(simulate(MoreRows(duration=0.5)).log, simulate(MoreRows(duration=0.5), loop="python").log)
         == []
     )
+
+    class JustEnoughRows(Scenario):  # the rows the loops read: k dt, k = 0 .. steps + horizon - 1
+        def reference_states(self):
+            return super().reference_states()[:-1]
+
+    short = JustEnoughRows(duration=0.5)
+    assert _same_log(simulate(short).log, simulate(short, loop="python").log) == []

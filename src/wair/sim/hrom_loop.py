@@ -285,11 +285,11 @@ class HromLoop:
 
 @contextmanager
 def collector_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector off over a loop's steps, and back as it was after, however
-    they end. A step creates no reference cycles (``tests/test_hrom_sim.py`` holds that): its
-    objects go by reference counting, and the collector's full passes over every object of the
-    process find nothing to collect (measured: up to 90 ms of a 160 ms run when they fall in it,
-    with what a command-line run has loaded)."""
+    """Python's cyclic garbage collector off over a loop's steps (its progress callbacks too), and
+    back as it was after, however they end. A step creates no reference cycles
+    (``tests/test_hrom_sim.py`` holds that): its objects go by reference counting, and the
+    collector's full passes over every object of the process find nothing to collect (measured:
+    up to 90 ms of a 160 ms run when they fall in it, with what a command-line run has loaded)."""
     enabled = gc.isenabled()
     gc.disable()
     try:

@@ -45,6 +45,8 @@ __all__ = ["LOG_COLUMNS", "LOOPS", "Run", "Scenario", "simulate"]
 LOOPS = ("compiled", "python")
 #: The compiled loop's steps between returns to Python (where a signal, Ctrl-C, is handled).
 CHUNK = 1000
+#: The rules the compiled loop has in C, as this module found them (``_compiles``).
+_SOLVE, _DIVERGED = Mpc.solve, Scenario.diverged
 
 
 @dataclass
@@ -176,12 +178,15 @@ def _closed_loop(
 def _compiles(scenario: Scenario, ctrl: Mpc) -> bool:
     """Whether the compiled loop runs what the reference would: the compiled MPC step of an
     ``Mpc`` itself over the scenario's horizon (else the reference refuses the references' window),
-    and the ``Scenario``'s own divergence rule (a subclass's is Python's to run)."""
+    and the ``Scenario``'s own divergence rule: a subclass's, a patched one or a wrapped ``solve``
+    is Python's to run."""
     return (
         type(ctrl) is Mpc
+        and Mpc.solve is _SOLVE
+        and "solve" not in vars(ctrl)
         and ctrl.config.engine == "compiled"
         and ctrl.horizon == scenario.horizon
-        and type(scenario).diverged is Scenario.diverged
+        and type(scenario).diverged is _DIVERGED
     )
 
 

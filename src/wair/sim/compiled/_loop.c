@@ -2,9 +2,9 @@
  *
  * VlipLoop(step, accel, thrust, rk4, p, ref, steps, horizon, dt, h, substeps, slope, stride,
  *          divergence_bound, speed_error_max, x0, xdot0): one run. `step` is the MPC's compiled
- * step (wair.control._mpc.VlipStep; kept alive by the loop), `accel`, `thrust` and `rk4` the
- * capsules "wair.kernel" of vlip_com_accel, vlip_thrust and vlip_com_accel_rk4 (Kernel.capsule), `p`
- * the parameter vector and `ref` the reference states ((steps + horizon + 1, 2)), float64.
+ * step (wair.control._mpc.VlipStep: its handle() keeps it alive), `accel`, `thrust` and `rk4` the
+ * capsules of vlip_com_accel, vlip_thrust and vlip_com_accel_rk4 (Kernel.capsule), `p` the
+ * parameter vector and `ref` the reference states ((steps + horizon or more, 2)); each checked.
  * run(until) and resume(status, u, iterations) return an outcome (the module's PAUSED, END, STOP,
  * NEED_MODEL, NEED_RESCUE); request(), model_key() and linear_term() answer like VlipStep's; log()
  * gives the log's arrays (all `steps` rows: the first `k` written); state() gives (k, stop, stop_time).
@@ -102,12 +102,17 @@ static int VlipLoop_init(VlipLoop *self, PyObject *args, PyObject *kwargs) {
     l.accel = held[PARAMS] ? kernel_of(accel, "vlip_com_accel", n_p, "accel") : NULL;
     l.thrust = l.accel ? kernel_of(thrust, "vlip_thrust", n_p, "thrust") : NULL;
     l.rk4 = l.thrust ? kernel_of(rk4, "vlip_com_accel_rk4", n_p, "rk4") : NULL;
-    held[REF] = l.rk4 ? reference_of(ref, l.steps + l.horizon + 1) : NULL;
+    held[REF] = l.rk4 ? reference_of(ref, l.steps + l.horizon) : NULL; /* rows 0 .. steps + horizon - 1 */
     int types[OBJECTS] = {[NUM] = NPY_DOUBLE, [SOLVE_US] = NPY_DOUBLE, [ITERATIONS] = NPY_INT64,
                           [RELINEARISED] = NPY_INT64, [STATUS] = NPY_INT, [FALLBACK] = NPY_INT};
     for (int i = NUM; i < OBJECTS && held[i - 1]; i++)
         held[i] = new_array(l.steps, i == NUM ? WAIR_VLIP_LOG_COLUMNS : 0, types[i]);
     double *plan = held[FALLBACK] ? PyMem_Malloc(sizeof(double) * 2 * l.horizon) : NULL;
+    if (plan && self->loop.api) { /* initialised meanwhile, by a conversion above calling __init__ */
+        PyErr_SetString(PyExc_TypeError, "VlipLoop: already initialised (one run per object)");
+        PyMem_Free(plan);
+        plan = NULL;
+    }
     if (!plan) {
         if (!PyErr_Occurred()) PyErr_NoMemory();
         for (int i = 0; i < OBJECTS; i++) Py_XDECREF(held[i]);
@@ -174,11 +179,14 @@ static PyObject *VlipLoop_resume(VlipLoop *self, PyObject *args) {
 }
 
 static PyObject *VlipLoop_request(VlipLoop *self, PyObject *unused) {
+    if (!ready(self)) return NULL;
     const wair_mpc_result *r = &self->loop.res;
     return Py_BuildValue("ldd", r->model_key, r->model_xi, r->model_lambda_y);
 }
 
-static PyObject *VlipLoop_model_key(VlipLoop *self, PyObject *unused) { return PyLong_FromLong(self->loop.res.model_key); }
+static PyObject *VlipLoop_model_key(VlipLoop *self, PyObject *unused) {
+    return ready(self) ? PyLong_FromLong(self->loop.res.model_key) : NULL;
+}
 
 static PyObject *VlipLoop_linear_term(VlipLoop *self, PyObject *unused) {
     if (!ready(self)) return NULL;
@@ -196,6 +204,7 @@ static PyObject *VlipLoop_log(VlipLoop *self, PyObject *unused) {
 }
 
 static PyObject *VlipLoop_state(VlipLoop *self, PyObject *unused) {
+    if (!ready(self)) return NULL;
     return Py_BuildValue("lid", self->loop.k, self->loop.stop, self->loop.stop_time);
 }
 

@@ -65,7 +65,7 @@ typedef struct wair_vlip_loop {
     double stride;       /* m, the COP rule's stride */
     double divergence_bound;  /* m, |x - x_ref| beyond it stops the run */
     double speed_error_max;   /* m/s, |xdot - xdot_ref| beyond it stops the run */
-    const double *ref;   /* (steps + horizon) x 2 reference states, row-major */
+    const double *ref;   /* (steps + horizon) x 2 reference states at k dt, row-major */
     /* The log, `steps` rows each, owned by the caller. */
     double *num;         /* steps x WAIR_VLIP_LOG_COLUMNS */
     double *solve_us;    /* us, the MPC step's time in C (the time Python takes to answer a request left out) */
