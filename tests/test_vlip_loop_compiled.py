@@ -166,7 +166,7 @@ def test_the_c_cop_rule_is_the_python_rule_bit_for_bit(stride: float) -> None:
 def _loop_arguments(**changes) -> list:
     s = Scenario(duration=0.1)
     vlip = Vlip(s.husky_params())
-    core = s.mpc(vlip)._engine._core
+    core = s.mpc(vlip).compiled.core
     caps = [vlip.kernel(n).capsule for n in ("vlip_com_accel", "vlip_thrust", "vlip_com_accel_rk4")]
     args = {
         "step": core, "accel": caps[0], "thrust": caps[1], "rk4": caps[2], "p": vlip.parameter_vector,

@@ -226,6 +226,12 @@ class Mpc:
         return MpcResult(u0, status, iterations, t, plan, fallback, relinearised)
 
     @property
+    def compiled(self) -> _Compiled | None:
+        """The compiled engine (its ``core``, the C step, and ``serve``/``sync`` for a caller that
+        steps the core itself, as the compiled closed loop does); None for engine "python"."""
+        return self._engine if isinstance(self._engine, _Compiled) else None
+
+    @property
     def model(self) -> Model | None:
         """The current linearisation (its point, discrete model and QP data); None before a solve."""
         return self._engine.model
@@ -402,22 +408,22 @@ class _Compiled:
     ):
         self.config, self._limits, self._models = config, limits, models
         self._cop, self._shape = config.linearise_about == "cop", (config.horizon, 2)
-        self._core = _mpc.VlipStep(*config.compiled())
+        self.core = _mpc.VlipStep(*config.compiled())  # the C step (compiled/wair_mpc.h)
         self._given: dict[int, Model] = {}  # the models given to the core, by key
         self._serial = 0  # the key of the last model about a state (linearise_about="state")
         for key, model in models.grid_models.items():  # the grid built so far: no request on the hot path
             self._give(key, model)
 
     def reset(self, last_force: tuple[float, float]) -> None:
-        self._core.reset(*last_force)
+        self.core.reset(*last_force)
         self._key, self.model = -1, None
 
     def step(self, x0, x_ref, x_cop) -> Step:
-        out = self._core.step(x0, x_ref, x_cop)
+        out = self.core.step(x0, x_ref, x_cop)
         if type(out) is not tuple:
             return self._answer(out, x0, x_ref, x_cop)
         if out[5]:  # re-linearised: the model in use may have changed
-            self.sync(self._core)
+            self.sync(self.core)
         return out
 
     def _answer(self, request: int | None, x0, x_ref, x_cop) -> Step:
@@ -429,13 +435,13 @@ class _Compiled:
                 float
             )
             x_cop = x_cop if type(x_cop) is float else real_number("x_cop", x_cop, "the COP (m)")
-            request = self._core.step(x0, x_ref, x_cop)
+            request = self.core.step(x0, x_ref, x_cop)
         if request == _mpc.NEED_MODEL:
-            self.serve(request, self._core)
-            request = self._core.step(x0, x_ref, x_cop)
+            self.serve(request, self.core)
+            request = self.core.step(x0, x_ref, x_cop)
         if request == _mpc.NEED_RESCUE:
-            request = self._core.resume(*self.serve(request, self._core))
-        self.sync(self._core)
+            request = self.core.resume(*self.serve(request, self.core))
+        self.sync(self.core)
         if type(request) is not tuple:
             raise RuntimeError(f"Mpc.solve: the compiled step asked again ({request}) after its answer")
         return request
@@ -458,7 +464,7 @@ class _Compiled:
 
     def _give(self, key: int, model: Model) -> None:
         hess, m = (model.hess, model.m) if model.finite else (np.full_like(model.hess, np.nan), model.m)
-        self._core.set_model(key, model.xi, model.ly, hess, m)
+        self.core.set_model(key, model.xi, model.ly, hess, m)
         self._given[key] = model
 
     def sync(self, source) -> None:
@@ -468,7 +474,7 @@ class _Compiled:
             self._key, self.model = key, self._given.get(key)
 
     def qp(self) -> QpData:
-        g = self._core.linear_term()
+        g = self.core.linear_term()
         if g is None:
             raise RuntimeError("Mpc.qp: no QP yet; call solve first")
         return self._limits.condensed(self.model.hess.copy(), g)

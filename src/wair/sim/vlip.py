@@ -76,10 +76,10 @@ def simulate(
 
     ``progress(done, total)`` is called about a hundred times, in MPC steps. ``record_qp`` keeps
     each step's QP (``Mpc.qp()``) in ``Run.qps`` for reference solves and benchmarks. ``loop``:
-    "compiled" runs the loop in C (``wair.sim._loop``) when the MPC's engine is "compiled", no QP
-    is recorded and neither the MPC nor the scenario's divergence rule is a subclass's, else the
-    loop here, in Python ("python", the reference; the same log, bit for bit, but for the MPC's
-    solve times).
+    "compiled" runs the loop in C (``wair.sim._loop``) when no QP is recorded and the loop in C
+    runs what the reference would (``_compiles``: the compiled MPC over the scenario's horizon,
+    neither it nor the divergence rule a subclass's, patched or wrapped), else the loop here, in
+    Python ("python", the reference; the same log, bit for bit, but for the MPC's solve times).
     Raises ValueError on invalid inputs (before doing anything; a push too: the VLIP has no body);
     never on a run that fails: a failing QP is counted and falls back (see ``wair.control.mpc``),
     a diverged state stops the run, and the summary's verdict (``success``, ``failure``) says so.
@@ -184,7 +184,7 @@ def _compiles(scenario: Scenario, ctrl: Mpc) -> bool:
         type(ctrl) is Mpc
         and Mpc.solve is _SOLVE
         and "solve" not in vars(ctrl)
-        and ctrl.config.engine == "compiled"
+        and ctrl.compiled is not None
         and ctrl.horizon == scenario.horizon
         and type(scenario).diverged is _DIVERGED
     )
@@ -199,7 +199,7 @@ def _compiled_loop(
     n, nsub = scenario.steps, scenario.substeps
     kernels = [vlip.kernel(name).capsule for name in ("vlip_com_accel", "vlip_thrust", "vlip_com_accel_rk4")]
     run = _loop.VlipLoop(
-        ctrl._engine._core, *kernels, vlip.parameter_vector, scenario.reference_states(), n,
+        ctrl.compiled.core, *kernels, vlip.parameter_vector, scenario.reference_states(), n,
         scenario.horizon, scenario.dt, scenario.dt / nsub, float(nsub), scenario.slope, scenario.stride,
         scenario.divergence_bound, SPEED_ERROR_MAX, float(scenario.x0), scenario.initial_speed,
     )  # fmt: skip
@@ -210,7 +210,7 @@ def _compiled_loop(
             break
         if mark in reports:
             progress(mark, n)
-    ctrl._engine.sync(run)
+    ctrl.compiled.sync(run)
     log, stop = _compiled_log(scenario, run)
     if stop is not None and progress is not None:
         progress(n, n)
@@ -223,7 +223,7 @@ def _advance(ctrl: Mpc, run: _loop.VlipLoop, until: int) -> int:
     outcome = run.run(until)
     while outcome in (_loop.NEED_MODEL, _loop.NEED_RESCUE):
         request = _mpc.NEED_MODEL if outcome == _loop.NEED_MODEL else _mpc.NEED_RESCUE
-        answer = ctrl._engine.serve(request, run)
+        answer = ctrl.compiled.serve(request, run)
         if answer is not None and run.resume(*answer) == _loop.STOP:  # the rescued step finished
             return _loop.STOP
         outcome = run.run(until)
